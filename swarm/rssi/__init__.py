@@ -1,0 +1,1 @@
+"""Pure RSSI tools: the real Zumy dataset, window statistics and the trend classifier."""
