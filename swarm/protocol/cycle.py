@@ -72,14 +72,14 @@ INITIATOR_TRANSITIONS: list[dict[str, Any]] = [
         "trigger": "retry_timeout",
         "source": _I.SENDING,
         "dest": _I.SENDING,
-        "conditions": "_attempts_left",
+        "conditions": "attempts_left",
         "after": "_resend",
     },
     {
         "trigger": "retry_timeout",
         "source": _I.SENDING,
         "dest": _I.IDLE,
-        "unless": "_attempts_left",
+        "unless": "attempts_left",
         "after": "_fail",
     },
     {"trigger": "ack", "source": _I.SENDING, "dest": _I.IDLE, "after": "_complete"},
@@ -98,14 +98,14 @@ RESPONDER_TRANSITIONS: list[dict[str, Any]] = [
         "trigger": "ack_timeout",
         "source": _R.ACKING,
         "dest": _R.ACKING,
-        "conditions": "_acks_left",
+        "conditions": "acks_left",
         "after": "_send_ack",
     },
     {
         "trigger": "ack_timeout",
         "source": _R.ACKING,
         "dest": _R.IDLE,
-        "unless": "_acks_left",
+        "unless": "acks_left",
         "after": "_give_up",
     },
     {"trigger": "stop_ack", "source": _R.ACKING, "dest": _R.IDLE, "after": "_finish"},
@@ -258,7 +258,7 @@ class InitiatorCycle(_TableMachine[InitiatorState]):
             self.retransmissions += 1
         self._send(event.kwargs["now"])
 
-    def _attempts_left(self, event: Any) -> bool:
+    def attempts_left(self, event: Any) -> bool:
         return self.current is not None and self.current.attempts < self._config.max_attempts
 
     def _resend(self, event: Any) -> None:
@@ -378,7 +378,7 @@ class ResponderCycle(_TableMachine[ResponderState]):
         self.acks += 1
         self.deadline = event.kwargs["now"] + self._config.ack_interval_s
 
-    def _acks_left(self, event: Any) -> bool:
+    def acks_left(self, event: Any) -> bool:
         return self.acks < self._config.max_acks
 
     def _give_up(self, event: Any) -> None:

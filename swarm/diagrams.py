@@ -1,0 +1,126 @@
+"""State diagrams, exported from the state machines themselves.
+
+Every machine the project defines is registered here as a :class:`MachineSpec`:
+its state ``Enum``, its transition table (the same list the running machine is
+built from) and its initial state. :func:`render` hands the spec to
+``transitions``' own ``GraphMachine``, so a diagram can never disagree with the
+code. Mermaid output needs nothing else; dot output needs the ``graphviz``
+Python package and the Graphviz binaries, and says so clearly when they are
+missing.
+
+The initiator and responder cycles come first; later parts of the project
+(behaviour machines) add themselves with :func:`register`.
+"""
+
+from __future__ import annotations
+
+import enum
+from collections.abc import Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from swarm.errors import ConfigError
+
+__all__ = ["FORMATS", "MachineSpec", "export", "register", "registered", "render"]
+
+FORMATS = ("mermaid", "dot")
+_SUFFIX = {"mermaid": ".mmd", "dot": ".dot"}
+
+
+@dataclass(frozen=True, slots=True)
+class MachineSpec:
+    """What it takes to draw one machine."""
+
+    name: str
+    title: str
+    states: type[enum.Enum]
+    transitions: Sequence[dict[str, Any]]
+    initial: enum.Enum
+
+
+_REGISTRY: dict[str, MachineSpec] = {}
+
+
+def register(spec: MachineSpec) -> None:
+    """Add a machine to the diagrams; registering the same name twice is an error."""
+    if spec.name in _REGISTRY and _REGISTRY[spec.name] != spec:
+        raise ConfigError(f"a different machine is already registered as {spec.name!r}")
+    _REGISTRY[spec.name] = spec
+
+
+def registered() -> list[MachineSpec]:
+    """Every registered machine, the protocol cycles first."""
+    _register_builtin()
+    return list(_REGISTRY.values())
+
+
+def render(spec: MachineSpec, fmt: str = "mermaid") -> str:
+    """The diagram of ``spec`` as Mermaid or Graphviz dot source."""
+    if fmt not in FORMATS:
+        raise ConfigError(f"unknown diagram format {fmt!r}; choose one of {', '.join(FORMATS)}")
+    from transitions.extensions import GraphMachine
+
+    engine = "mermaid" if fmt == "mermaid" else "graphviz"
+    model = type("DiagramModel", (), {})()
+    try:
+        GraphMachine(
+            model=model,
+            states=spec.states,
+            transitions=[dict(row) for row in spec.transitions],
+            initial=spec.initial,
+            auto_transitions=False,
+            graph_engine=engine,
+            show_conditions=True,
+            title=spec.title,
+        )
+        graph = model.get_graph()
+    except (ImportError, ModuleNotFoundError) as exc:
+        raise ConfigError(
+            "dot output needs Graphviz: pip install graphviz and apt-get install graphviz "
+            "(or use --format mermaid, which needs nothing)"
+        ) from exc
+    source: str = graph.source if fmt == "dot" else graph.draw(None)
+    return source if source.endswith("\n") else source + "\n"
+
+
+def export(out_dir: Path, fmt: str = "mermaid") -> list[Path]:
+    """Write one file per registered machine into ``out_dir``; return the paths."""
+    try:
+        out_dir.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise ConfigError(f"cannot create diagram directory {out_dir}: {exc.strerror}") from exc
+    paths = []
+    for spec in registered():
+        path = out_dir / f"{spec.name}{_SUFFIX[fmt]}"
+        path.write_text(render(spec, fmt))
+        paths.append(path)
+    return paths
+
+
+def _register_builtin() -> None:
+    from swarm.protocol.cycle import (
+        INITIATOR_TRANSITIONS,
+        RESPONDER_TRANSITIONS,
+        InitiatorState,
+        ResponderState,
+    )
+
+    register(
+        MachineSpec(
+            "initiator",
+            "Command cycle: initiator",
+            InitiatorState,
+            INITIATOR_TRANSITIONS,
+            InitiatorState.IDLE,
+        )
+    )
+    register(
+        MachineSpec(
+            "responder",
+            "Command cycle: responder",
+            ResponderState,
+            RESPONDER_TRANSITIONS,
+            ResponderState.IDLE,
+        )
+    )
