@@ -18,7 +18,7 @@ import enum
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Any, Literal
 
 from swarm.errors import ConfigError
 
@@ -61,27 +61,36 @@ def render(spec: MachineSpec, fmt: str = "mermaid") -> str:
         raise ConfigError(f"unknown diagram format {fmt!r}; choose one of {', '.join(FORMATS)}")
     from transitions.extensions import GraphMachine
 
-    engine = "mermaid" if fmt == "mermaid" else "graphviz"
+    if fmt == "dot":
+        _require_graphviz()
+    engine: Literal["mermaid", "graphviz"] = "mermaid" if fmt == "mermaid" else "graphviz"
     model = type("DiagramModel", (), {})()
-    try:
-        GraphMachine(
-            model=model,
-            states=spec.states,
-            transitions=[dict(row) for row in spec.transitions],
-            initial=spec.initial,
-            auto_transitions=False,
-            graph_engine=engine,
-            show_conditions=True,
-            title=spec.title,
-        )
-        graph = model.get_graph()
-    except (ImportError, ModuleNotFoundError) as exc:
-        raise ConfigError(
-            "dot output needs Graphviz: pip install graphviz and apt-get install graphviz "
-            "(or use --format mermaid, which needs nothing)"
-        ) from exc
+    GraphMachine(
+        model=model,
+        states=spec.states,
+        transitions=[dict(row) for row in spec.transitions],
+        initial=spec.initial,
+        auto_transitions=False,
+        graph_engine=engine,
+        show_conditions=True,
+        title=spec.title,
+    )
+    graph = model.get_graph()
     source: str = graph.source if fmt == "dot" else graph.draw(None)
     return source if source.endswith("\n") else source + "\n"
+
+
+def _require_graphviz() -> None:
+    import importlib.util
+    import shutil
+
+    if importlib.util.find_spec("graphviz") is None:
+        raise ConfigError(
+            "dot output needs the graphviz Python package (pip install graphviz) and "
+            "Graphviz itself (apt-get install graphviz); --format mermaid needs neither"
+        )
+    if shutil.which("dot") is None:
+        raise ConfigError("dot output needs Graphviz installed (apt-get install graphviz)")
 
 
 def export(out_dir: Path, fmt: str = "mermaid") -> list[Path]:
