@@ -24,6 +24,7 @@ COMMAND_MODULES: tuple[str, ...] = (
     "swarm.cli.radio",
     "swarm.cli.survey",
     "swarm.cli.field",
+    "swarm.cli.trend",
 )
 
 _DESCRIPTION = """\

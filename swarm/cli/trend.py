@@ -1,0 +1,94 @@
+"""``python -m swarm trend``: cross-validate the §III.D trend classifier on the real data.
+
+Prints the held-out accuracy and confusion matrices of :func:`swarm.rssi.trend.cross_validate`
+(see ``docs/rssi.md``). Deterministic: the same options print the same figures.
+"""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+from typing import Any
+
+from swarm.rssi.dataset import load_runs
+from swarm.rssi.trend import (
+    DEFAULT_COVARIANCE_WEIGHT,
+    DEFAULT_K,
+    CrossValidation,
+    cross_validate,
+    session_of,
+)
+
+__all__ = ["register", "report"]
+
+_DESCRIPTION = """\
+Cross-validate the paper's nearest-neighbour trend classifier (towards / away / noise)
+on the real Zumy RSSI runs. Each run is held out in turn (or each recording session, with
+--by-session); its forward, reversed and shuffled copies never reach the training set.
+Prints the accuracy on k-stop trends and on whole runs, with both confusion matrices.
+"""
+
+
+def register(subparsers: argparse._SubParsersAction[Any]) -> None:
+    """Add the ``trend`` subcommand."""
+    parser = subparsers.add_parser(
+        "trend",
+        help="cross-validate the RSSI trend classifier on the real data",
+        description=_DESCRIPTION,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    parser.add_argument(
+        "--k", type=int, default=DEFAULT_K, help=f"stops compared at a time (default {DEFAULT_K})"
+    )
+    parser.add_argument(
+        "--seed", type=int, default=0, help="seed of the shuffled NOISE copies (default 0)"
+    )
+    parser.add_argument(
+        "--covariance-weight",
+        type=float,
+        default=DEFAULT_COVARIANCE_WEIGHT,
+        help="weight of the covariance term; 0 gives plain SSD (default %(default)s)",
+    )
+    parser.add_argument(
+        "--by-session",
+        action="store_true",
+        help="hold out whole recording sessions (guessed from file names), not single runs",
+    )
+    parser.add_argument(
+        "--data",
+        type=Path,
+        default=None,
+        help="directory of raw run files (default: the packaged swarm/data/zumy-rssi)",
+    )
+    parser.set_defaults(func=_run)
+
+
+def _run(args: argparse.Namespace) -> int:
+    runs = load_runs(args.data)
+    result = cross_validate(
+        runs,
+        k=args.k,
+        seed=args.seed,
+        covariance_weight=args.covariance_weight,
+        group=session_of if args.by_session else None,
+    )
+    print(report(result, by_session=args.by_session))
+    return 0
+
+
+def report(result: CrossValidation, *, by_session: bool = False) -> str:
+    """The text that ``python -m swarm trend`` prints."""
+    unit = "session" if by_session else "run"
+    return "\n".join(
+        [
+            f"leave-one-{unit}-out: {result.folds} folds, k={result.k}, seed={result.seed}, "
+            f"covariance_weight={result.covariance_weight:g}",
+            "",
+            f"{result.k}-stop trends: accuracy {result.accuracy:.3f} "
+            f"({result.confusion.total} trends)",
+            result.confusion.format(),
+            "",
+            f"whole runs: accuracy {result.run_accuracy:.3f} ({result.run_confusion.total} trends)",
+            result.run_confusion.format(),
+        ]
+    )
