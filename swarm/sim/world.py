@@ -1,0 +1,546 @@
+"""The simulated world: Zumy robots in an arena, advanced by explicit time.
+
+Theory of operation. A :class:`World` holds every robot's state in numpy arrays and
+integrates them in fixed sub-steps (10 ms by default) on an absolute grid: sub-step ``k``
+ends at ``k * substep_s``. ``advance_to(t)`` runs every sub-step that ends at or before
+``t``; ``step(dt)`` is ``advance_to(now + dt)``. The world never reads a clock and draws
+randomness only from the generator it was given.
+
+Inputs are wheel commands (``set_wheels``, or a motor port via :meth:`World.actuator`).
+A command takes effect at the start of the next sub-step and stays in force until the
+next command: like the real ``zumy_lcm_node``, a robot has no watchdog (FACTS §1).
+
+Per sub-step, for every robot at once: battery current and terminal voltage; wheel speeds
+follow their targets with a first-order lag (see :mod:`swarm.sim.robot`); body speed and
+yaw rate; heading noise of the floor; a proposed new position; collision resolution; the
+battery drains; every ``carrier_period_s`` each robot reports its battery voltage, as
+``carrier_state`` does at about 2 Hz (each robot at its own phase, with reading noise,
+rounded to float32 like the LCM field).
+
+Collisions. Robots are discs. A robot whose step would overlap a wall or an obstacle
+stops at the contact (to 1/64 of the step, by bisection) and goes no farther; its heading
+still changes, since a disc may always turn on the spot. Between robots, every robot in an
+overlapping pair that moved goes back to where it was (so two robots stop less than one
+sub-step of travel apart), and this repeats until no pair overlaps. A :class:`Collision`
+is recorded when a contact *begins*; the contact lasts until the gap grows past
+``CONTACT_MARGIN_M`` (1 cm), so pressing on, or stopping and starting again against the
+same wall, records nothing more until the robot backs off. A contact between two robots is
+recorded once for each of them. A robot stalled against a wall still counts as moving
+(its motors run) and still drains its battery at the normal rate (no stall current).
+
+Guarantees:
+
+- No robot's disc ever overlaps a wall, an obstacle or another robot's disc (touching is
+  allowed). Starting poses that break this are a ``ConfigError``.
+- Deterministic: the same scene, parameters, seed, commands and times give the same
+  result, however the time is cut into ``step`` calls (commands are applied at sub-step
+  boundaries).
+- No tunnelling: a robot moves less than its radius per sub-step (checked at start).
+
+Not guaranteed: contact physics (robots do not push each other, nor slide along walls;
+a glancing contact stops a robot as a head-on one does), exact contact points, or speed
+for many robots (pairwise checks are O(N²) per sub-step; fine for tens of robots).
+
+Ground truth (poses, distances, collisions, distance travelled) is read through the
+read-only :class:`GroundTruth` view, for metrics, plots and the radio channel, never
+through a motor port.
+"""
+
+from __future__ import annotations
+
+import enum
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass, replace
+
+import numpy as np
+import numpy.typing as npt
+
+from swarm.errors import ConfigError, LocalProtocolError
+from swarm.motors import MotorCommand
+from swarm.sim.robot import Pose, RobotParams, body_step, pack_voltage_v, wheel_speed_m_s
+from swarm.sim.scene import WALLS, Geometry, Scene, disc_overlaps
+
+__all__ = [
+    "COAST_SPEED_M_S",
+    "CONTACT_MARGIN_M",
+    "Actuator",
+    "Collision",
+    "GroundTruth",
+    "HitKind",
+    "Trace",
+    "World",
+    "WorldConfig",
+]
+
+FloatArray = npt.NDArray[np.float64]
+BoolArray = npt.NDArray[np.bool_]
+
+COAST_SPEED_M_S = 0.005
+"""A wheel with no drive whose speed falls below this is at rest (snapped to zero)."""
+
+CONTACT_MARGIN_M = 0.01
+"""A contact ends when the gap grows past this; until then, no new collision is recorded."""
+
+_TICK_SLACK = 1e-6  # a time within a millionth of a sub-step of a boundary reaches it
+
+
+class HitKind(enum.Enum):
+    """What a robot collided with."""
+
+    WALL = "wall"
+    OBSTACLE = "obstacle"
+    ROBOT = "robot"
+
+
+@dataclass(frozen=True, slots=True)
+class Collision:
+    """A contact that began: at ``time_s`` robot ``robot`` at (x_m, y_m) hit ``other``.
+
+    ``other`` is a wall side (``"west"``, ``"east"``, ``"south"``, ``"north"``), an
+    obstacle's name or another robot's name, according to ``kind``.
+    """
+
+    time_s: float
+    robot: str
+    kind: HitKind
+    other: str
+    x_m: float
+    y_m: float
+
+
+@dataclass(frozen=True, slots=True)
+class WorldConfig:
+    """How the world integrates and reports."""
+
+    substep_s: float = 0.01
+    carrier_period_s: float = 0.5
+    """Battery report period (``carrier_state`` at about 2 Hz, FACTS §1)."""
+    trace_period_s: float | None = None
+    """Record all poses this often for plots (``None``: no trace)."""
+
+    def __post_init__(self) -> None:
+        if not (math.isfinite(self.substep_s) and self.substep_s > 0):
+            raise ConfigError(f"WorldConfig.substep_s: must be > 0, got {self.substep_s}")
+        for name in ("carrier_period_s", "trace_period_s"):
+            value = getattr(self, name)
+            if value is not None and not (math.isfinite(value) and value >= self.substep_s):
+                raise ConfigError(f"WorldConfig.{name}: must be >= substep_s, got {value}")
+
+
+@dataclass(frozen=True, slots=True, eq=False)
+class Trace:
+    """Poses sampled every ``trace_period_s``: times (T,), positions (T, N, 2), headings (T, N)."""
+
+    times_s: FloatArray
+    positions_m: FloatArray
+    headings_rad: FloatArray
+
+
+def _read_only(array: npt.NDArray[np.generic]) -> npt.NDArray[np.generic]:
+    array.flags.writeable = False
+    return array
+
+
+class _State:
+    """All mutable state of the robots, as arrays of length N (shared with GroundTruth)."""
+
+    def __init__(self, scene: Scene, params: Sequence[RobotParams], config: WorldConfig) -> None:
+        self.scene = scene
+        self.config = config
+        self.params = tuple(params)
+        self.names = tuple(r.name for r in scene.robots)
+        self.index = {name: i for i, name in enumerate(self.names)}
+        n = len(self.names)
+
+        def column(field: str) -> FloatArray:
+            return np.array([getattr(p, field) for p in params], dtype=np.float64).reshape(n)
+
+        self.radius = column("radius_m")
+        self.track = column("track_m")
+        self.gain = np.stack([column("left_gain"), column("right_gain")], axis=1).reshape(n, 2)
+        self.turn_gain = column("turn_gain")
+        self.deadband = column("deadband_duty")[:, None]
+        self.low_gain = column("low_duty_gain_m_s")[:, None]
+        self.v_sat = column("saturation_speed_m_s")[:, None]
+        self.lag = (1.0 - np.exp(-config.substep_s / column("motor_time_constant_s")))[:, None]
+        self.capacity_as = column("battery_capacity_mah") * 3.6
+        self.idle_a = column("idle_current_a")
+        self.motor_a = column("motor_current_a")[:, None]
+        self.resistance = column("internal_resistance_ohm")
+        self.voltage_noise = column("voltage_noise_v")
+
+        self.pos = np.array([(r.x_m, r.y_m) for r in scene.robots], dtype=np.float64).reshape(n, 2)
+        self.heading = np.array([r.heading_rad for r in scene.robots], dtype=np.float64)
+        self.heading = (self.heading + math.pi) % (2 * math.pi) - math.pi
+        self.command = np.zeros((n, 2))
+        self.wheel_v = np.zeros((n, 2))
+        self.charge = column("initial_charge")
+        self.voltage = pack_voltage_v(self.charge, self.idle_a, self.resistance)
+        self.reported = np.full(n, np.nan)
+        self.travelled = np.zeros(n)
+        self.tick = 0
+        self.now_s = 0.0
+        self.contacts = np.zeros((n, 0), dtype=bool)  # (N, targets), see World._targets
+        self.collisions: list[Collision] = []
+        self.trace_times: list[float] = []
+        self.trace_pos: list[FloatArray] = []
+        self.trace_heading: list[FloatArray] = []
+
+    def moving(self) -> BoolArray:
+        result: BoolArray = np.any(self.command != 0.0, axis=1) | np.any(
+            self.wheel_v != 0.0, axis=1
+        )
+        return result
+
+
+class GroundTruth:
+    """A read-only view of the world's true state. Every array returned is a read-only copy.
+
+    For metrics, plots and the simulated radio channel; never handed to robot code.
+    Robots appear in the order of :attr:`names` in every array.
+    """
+
+    def __init__(self, state: _State) -> None:
+        self._s = state
+
+    @property
+    def now_s(self) -> float:
+        """The time the world has been advanced to."""
+        return self._s.now_s
+
+    @property
+    def names(self) -> tuple[str, ...]:
+        """Robot names, in array order."""
+        return self._s.names
+
+    @property
+    def params(self) -> tuple[RobotParams, ...]:
+        """Each robot's parameters, in array order."""
+        return self._s.params
+
+    @property
+    def scene(self) -> Scene:
+        """The scene the world was built from."""
+        return self._s.scene
+
+    def index_of(self, robot: str) -> int:
+        """The array index of the robot named ``robot``."""
+        try:
+            return self._s.index[robot]
+        except KeyError:
+            raise LocalProtocolError(f"no robot named {robot!r} in this world") from None
+
+    def positions(self) -> FloatArray:
+        """Centres, shape (N, 2), metres."""
+        return _read_only(self._s.pos.copy())  # type: ignore[return-value]
+
+    def headings(self) -> FloatArray:
+        """Headings, shape (N,), radians in [-pi, pi), counter-clockwise from +x."""
+        return _read_only(self._s.heading.copy())  # type: ignore[return-value]
+
+    def moving(self) -> BoolArray:
+        """Shape (N,): wheels commanded non-zero, or still coasting (or stalled on a wall)."""
+        return _read_only(self._s.moving())  # type: ignore[return-value]
+
+    def pose(self, robot: str) -> Pose:
+        """One robot's pose."""
+        i = self.index_of(robot)
+        x, y = self._s.pos[i]
+        return Pose(float(x), float(y), float(self._s.heading[i]))
+
+    def poses(self) -> tuple[Pose, ...]:
+        """Every robot's pose, in array order."""
+        return tuple(self.pose(name) for name in self._s.names)
+
+    def pairwise_distances(self) -> FloatArray:
+        """Centre-to-centre distances, shape (N, N), metres."""
+        diff = self._s.pos[:, None, :] - self._s.pos[None, :, :]
+        return _read_only(np.sqrt(np.sum(diff**2, axis=2)))  # type: ignore[return-value]
+
+    def distance_travelled(self) -> FloatArray:
+        """Path length each robot has actually moved, shape (N,), metres."""
+        return _read_only(self._s.travelled.copy())  # type: ignore[return-value]
+
+    def collisions(self) -> tuple[Collision, ...]:
+        """Every contact that began so far, in time order."""
+        return tuple(self._s.collisions)
+
+    def wheel_commands(self) -> FloatArray:
+        """The duties each robot is running, shape (N, 2): left, right."""
+        return _read_only(self._s.command.copy())  # type: ignore[return-value]
+
+    def battery_voltages(self) -> FloatArray:
+        """True terminal voltages, shape (N,), volts (not the noisy reports)."""
+        return _read_only(self._s.voltage.copy())  # type: ignore[return-value]
+
+    def charges(self) -> FloatArray:
+        """States of charge, shape (N,), 0 (empty) to 1 (full)."""
+        return _read_only(self._s.charge.copy())  # type: ignore[return-value]
+
+    def trace(self) -> Trace:
+        """The poses recorded every ``trace_period_s`` (empty if tracing is off)."""
+        n = len(self._s.names)
+        return Trace(
+            np.array(self._s.trace_times, dtype=np.float64),
+            np.array(self._s.trace_pos, dtype=np.float64).reshape(-1, n, 2),
+            np.array(self._s.trace_heading, dtype=np.float64).reshape(-1, n),
+        )
+
+
+class Actuator:
+    """One robot's motor inputs and battery report: all that a motor port may touch."""
+
+    def __init__(self, world: World, index: int) -> None:
+        self._world = world
+        self._index = index
+
+    @property
+    def name(self) -> str:
+        """The robot's name."""
+        return self._world.names[self._index]
+
+    def command(self, left: float, right: float) -> None:
+        """Set the robot's wheel duties (see :meth:`World.set_wheels`)."""
+        self._world.set_wheels(self._index, left, right)
+
+    def reported_voltage(self) -> float | None:
+        """The robot's last battery report, or ``None`` before its first."""
+        value = float(self._world._s.reported[self._index])
+        return None if math.isnan(value) else value
+
+
+class World:
+    """Robots in an arena. See the module docstring for the model and its guarantees."""
+
+    def __init__(
+        self,
+        scene: Scene,
+        *,
+        rng: np.random.Generator,
+        params: Sequence[RobotParams] | None = None,
+        config: WorldConfig | None = None,
+    ) -> None:
+        """Build a world; ``params`` defaults to one :meth:`RobotParams.draw` per robot.
+
+        A robot start's ``initial_charge``, when set, overrides its parameters' charge.
+        """
+        config = config or WorldConfig()
+        params_rng, self._rng, phase_rng = rng.spawn(3)
+        if params is None:
+            params = [RobotParams.draw(params_rng) for _ in scene.robots]
+        if len(params) != len(scene.robots):
+            raise ConfigError(
+                f"{scene.source}: {len(scene.robots)} robots but {len(params)} parameter sets"
+            )
+        params = [
+            p if start.initial_charge is None else replace(p, initial_charge=start.initial_charge)
+            for p, start in zip(params, scene.robots, strict=True)
+        ]
+        self._geometry = Geometry(scene)
+        self._s = _State(scene, params, config)
+        self._targets: tuple[tuple[HitKind, str], ...] = (
+            *((HitKind.WALL, wall) for wall in WALLS),
+            *((HitKind.OBSTACLE, name) for name in self._geometry.names),
+            *((HitKind.ROBOT, name) for name in self._s.names),
+        )
+        self._s.contacts = np.zeros((len(params), len(self._targets)), dtype=bool)
+        self._check_starts()
+        self._check_substep()
+        self._carrier_ticks = _ticks(config.carrier_period_s, config.substep_s)
+        self._trace_ticks = (
+            None
+            if config.trace_period_s is None
+            else _ticks(config.trace_period_s, config.substep_s)
+        )
+        self._carrier_phase = phase_rng.integers(0, self._carrier_ticks, size=len(params))
+        self.truth = GroundTruth(self._s)
+        """The read-only ground-truth view of this world."""
+        self._record_trace()
+
+    @property
+    def now_s(self) -> float:
+        """The time the world has been advanced to."""
+        return self._s.now_s
+
+    @property
+    def names(self) -> tuple[str, ...]:
+        """Robot names, in array order."""
+        return self._s.names
+
+    def actuator(self, robot: str | int) -> Actuator:
+        """The motor-side handle of one robot, for a motor port."""
+        return Actuator(self, self._index(robot))
+
+    def set_wheels(self, robot: str | int, left: float, right: float) -> None:
+        """Run a robot's wheels at these PWM duties from the next sub-step until changed.
+
+        Raises :class:`LocalProtocolError` for a duty outside [-1, 1] or an unknown robot.
+        """
+        command = MotorCommand(left, right)
+        self._s.command[self._index(robot)] = (command.left, command.right)
+
+    def step(self, dt_s: float) -> None:
+        """Advance the world by ``dt_s`` seconds (``>= 0``)."""
+        if not (math.isfinite(dt_s) and dt_s >= 0):
+            raise LocalProtocolError(f"dt_s must be finite and >= 0, got {dt_s!r}")
+        self.advance_to(self._s.now_s + dt_s)
+
+    def advance_to(self, t_s: float) -> None:
+        """Advance the world to time ``t_s`` (not before the current time)."""
+        if not math.isfinite(t_s) or t_s < self._s.now_s:
+            raise LocalProtocolError(f"cannot advance from {self._s.now_s} s to {t_s!r} s")
+        last = math.floor(t_s / self._s.config.substep_s + _TICK_SLACK)
+        while self._s.tick < last:
+            self._tick()
+        self._s.now_s = t_s
+
+    def _index(self, robot: str | int) -> int:
+        if isinstance(robot, str):
+            return self.truth.index_of(robot)
+        if not 0 <= robot < len(self._s.names):
+            raise LocalProtocolError(f"no robot with index {robot} in this world")
+        return robot
+
+    def _check_starts(self) -> None:
+        s, source = self._s, self._s.scene.source
+        walls, obstacles = self._geometry.hits(s.pos, s.radius)
+        for i, j in zip(*np.nonzero(walls), strict=True):
+            raise ConfigError(
+                f"{source}: robots[{i}] ({s.names[i]!r}): start overlaps the {WALLS[j]} wall"
+            )
+        for i, j in zip(*np.nonzero(obstacles), strict=True):
+            raise ConfigError(
+                f"{source}: robots[{i}] ({s.names[i]!r}): start overlaps obstacle "
+                f"{self._geometry.names[j]!r}"
+            )
+        for i, j in zip(*np.nonzero(disc_overlaps(s.pos, s.radius)), strict=True):
+            raise ConfigError(
+                f"{source}: robots[{i}] ({s.names[i]!r}) and robots[{j}] ({s.names[j]!r}): "
+                "starts overlap"
+            )
+
+    def _check_substep(self) -> None:
+        h = self._s.config.substep_s
+        for name, p in zip(self._s.names, self._s.params, strict=True):
+            if p.top_speed_m_s * h >= p.radius_m:
+                raise ConfigError(
+                    f"WorldConfig.substep_s: {h} s lets robot {name!r} move more than its radius "
+                    "in one sub-step"
+                )
+
+    def _tick(self) -> None:
+        s, h = self._s, self._s.config.substep_s
+        alive = s.charge > 0.0
+        current = np.where(alive, s.idle_a + (s.motor_a * np.abs(s.command)).sum(axis=1), 0.0)
+        s.voltage = pack_voltage_v(s.charge, current, s.resistance)
+        target = (
+            wheel_speed_m_s(
+                s.command,
+                gain=s.gain,
+                deadband_duty=s.deadband,
+                low_duty_gain_m_s=s.low_gain,
+                saturation_speed_m_s=s.v_sat,
+                voltage_v=s.voltage[:, None],
+            )
+            * alive[:, None]
+        )
+        s.wheel_v += (target - s.wheel_v) * s.lag
+        s.wheel_v[(target == 0.0) & (np.abs(s.wheel_v) < COAST_SPEED_M_S)] = 0.0
+        self._move(h)
+        s.charge = np.maximum(s.charge - current * h / s.capacity_as, 0.0)
+        s.tick += 1
+        self._report_voltages()
+        self._record_trace()
+
+    def _move(self, h: float) -> None:
+        s, floor = self._s, self._s.scene.floor
+        step, turn = body_step(
+            s.wheel_v,
+            s.heading,
+            track_m=s.track,
+            turn_gain=s.turn_gain,
+            dt_s=h,
+            floor=floor,
+            normal=self._rng.standard_normal(len(s.names)),
+        )
+        if step.any():
+            accepted, blocked_by = self._resolve(step)
+            s.travelled += np.hypot(*(accepted - s.pos).T)
+            s.pos = accepted
+            self._record_contacts(blocked_by)
+        s.heading = (s.heading + turn + math.pi) % (2 * math.pi) - math.pi
+
+    def _resolve(self, step: FloatArray) -> tuple[FloatArray, BoolArray]:
+        """Positions after collisions, and what blocked or was hit, (N, targets)."""
+        s = self._s
+        candidate = s.pos + step
+        walls, obstacles = self._geometry.hits(candidate, s.radius)
+        pairs = np.zeros((len(s.names), len(s.names)), dtype=bool)
+        blocked: BoolArray = np.any(walls, axis=1) | np.any(obstacles, axis=1)
+        if blocked.any():
+            candidate[blocked] = self._stop_at_contact(
+                s.pos[blocked], step[blocked], s.radius[blocked]
+            )
+        moved: BoolArray = np.any(candidate != s.pos, axis=1)
+        while len(s.names) > 1:
+            overlaps = disc_overlaps(candidate, s.radius)
+            if not overlaps.any():
+                break
+            pairs |= overlaps
+            i, j = np.nonzero(overlaps)
+            back = np.zeros_like(moved)
+            back[i] = moved[i]
+            back[j] |= moved[j]
+            assert back.any(), "two robots overlap that did not move"
+            candidate[back] = s.pos[back]
+            moved &= ~back
+        return candidate, np.concatenate((walls, obstacles, pairs | pairs.T), axis=1)
+
+    def _stop_at_contact(
+        self, start: FloatArray, step: FloatArray, radius: FloatArray
+    ) -> FloatArray:
+        """The farthest point along each step (to 1/64 of it) that hits no wall or obstacle."""
+        low, high = np.zeros(len(start)), np.ones(len(start))
+        for _ in range(6):
+            middle = (low + high) / 2.0
+            clear = ~self._geometry.blocked(start + middle[:, None] * step, radius)
+            low = np.where(clear, middle, low)
+            high = np.where(clear, high, middle)
+        result: FloatArray = start + low[:, None] * step
+        return result
+
+    def _record_contacts(self, blocked_by: BoolArray) -> None:
+        """Record contacts that begin now; a contact lasts until the gap exceeds the margin."""
+        s = self._s
+        lasting = s.contacts
+        if lasting.any():
+            walls, obstacles = self._geometry.hits(s.pos, s.radius + CONTACT_MARGIN_M)
+            near = disc_overlaps(s.pos, s.radius + CONTACT_MARGIN_M / 2.0)
+            lasting = lasting & np.concatenate((walls, obstacles, near | near.T), axis=1)
+        new = blocked_by & ~s.contacts
+        if new.any():
+            time_s = s.tick * s.config.substep_s
+            for i, j in np.argwhere(new):
+                kind, other = self._targets[j]
+                x, y = s.pos[i]
+                s.collisions.append(Collision(time_s, s.names[i], kind, other, float(x), float(y)))
+        s.contacts = blocked_by | lasting
+
+    def _report_voltages(self) -> None:
+        s = self._s
+        due = ((s.tick + self._carrier_phase) % self._carrier_ticks == 0) & (s.charge > 0.0)
+        if due.any():
+            noise = self._rng.standard_normal(int(due.sum())) * s.voltage_noise[due]
+            s.reported[due] = (s.voltage[due] + noise).astype(np.float32)
+
+    def _record_trace(self) -> None:
+        s = self._s
+        if self._trace_ticks is not None and s.tick % self._trace_ticks == 0:
+            s.trace_times.append(s.tick * s.config.substep_s)
+            s.trace_pos.append(s.pos.copy())
+            s.trace_heading.append(s.heading.copy())
+
+
+def _ticks(period_s: float, substep_s: float) -> int:
+    return max(1, round(period_s / substep_s))
