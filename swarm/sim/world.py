@@ -380,6 +380,29 @@ class World:
         command = MotorCommand(left, right)
         self._s.command[self._index(robot)] = (command.left, command.right)
 
+    def place(self, robot: str | int, x_m: float, y_m: float, heading_rad: float) -> None:
+        """Put a robot down at a pose by hand (the experimenter moving it), wheels stopped.
+
+        Raises :class:`ConfigError` if the pose overlaps a wall, an obstacle or another
+        robot; the robot is then left where it was.
+        """
+        i = self._index(robot)
+        s = self._s
+        old_pos, old_heading = s.pos[i].copy(), s.heading[i]
+        s.pos[i] = (x_m, y_m)
+        s.heading[i] = (heading_rad + math.pi) % (2 * math.pi) - math.pi
+        walls, obstacles = self._geometry.hits(s.pos, s.radius)
+        overlaps = disc_overlaps(s.pos, s.radius)
+        if walls[i].any() or obstacles[i].any() or overlaps[i].any() or overlaps[:, i].any():
+            s.pos[i], s.heading[i] = old_pos, old_heading
+            raise ConfigError(
+                f"cannot place robot {s.names[i]!r} at ({x_m:.3f}, {y_m:.3f}) m: "
+                "it would overlap a wall, an obstacle or another robot"
+            )
+        s.command[i] = 0.0
+        s.wheel_v[i] = 0.0
+        s.contacts[i] = False
+
     def step(self, dt_s: float) -> None:
         """Advance the world by ``dt_s`` seconds (``>= 0``)."""
         if not (math.isfinite(dt_s) and dt_s >= 0):

@@ -1,0 +1,160 @@
+"""The simulated world, assembled: robots, the calibrated channel, the air, and one
+emulated XBee per robot.
+
+A :class:`SimWorld` owns
+
+- a :class:`~swarm.sim.world.World` (robots in an arena, ground truth),
+- a :class:`~swarm.sim.channel.Channel` (the calibrated 2.4 GHz RSSI model) for those robots,
+- a :class:`~swarm.sim.medium.Medium` (MAC, airtime, collisions, faults) whose positions
+  are the world's ground truth and which advances the world to ``now`` before every
+  transmission,
+- one :class:`~swarm.sim.emulator.XBeeEmulator` per robot (robot ``i`` is node ``i``),
+  each behind an in-memory pipe whose host end a bot's radio actor opens as
+  ``emulated://<robot name>``.
+
+Bots reach the world only through those two seams: the byte stream of their XBee
+(:meth:`SimWorld.resolve`) and the motor port of their robot (:meth:`SimWorld.motor_port`).
+Ground truth (:attr:`SimWorld.truth`) is for metrics and plots, never for bot code.
+
+Time is the running event loop's clock, shifted so that the world's clock reads 0 when
+the world is first used. On :mod:`swarm.actors.vtime` the whole world
+runs far faster than real time and is deterministic for a seed; on an ordinary asyncio
+loop it runs at wall-clock speed (real-time mode, for bots in other processes).
+:meth:`SimWorld.run` keeps the world advancing between transmissions, every ``tick_s``.
+
+Guaranteed: one ``seed`` fixes everything random in the world (robot parameters and
+floor noise, the channel's fields and fading, the medium's backoffs and faults).
+Not guaranteed: a robot name that is not a valid URL host cannot be opened as
+``emulated://``; names in the default scenes are plain digits.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import logging
+
+import numpy as np
+
+from swarm.errors import ConfigError
+from swarm.sim.channel import Channel, ChannelParams
+from swarm.sim.emulator import ModuleConfig, XBeeEmulator, emulated_module
+from swarm.sim.medium import Medium, MediumConfig
+from swarm.sim.motor_port import SimMotorPort
+from swarm.sim.pipe import PipeEnd
+from swarm.sim.scene import Scene, default_scene
+from swarm.sim.world import GroundTruth, World, WorldConfig
+from swarm.transport import ByteStream, PortSpec
+
+__all__ = ["SimWorld"]
+
+log = logging.getLogger(__name__)
+
+
+class SimWorld:
+    """Robots, channel, medium and emulated modules for one simulation run."""
+
+    def __init__(
+        self,
+        scene: Scene | None = None,
+        *,
+        seed: int = 1,
+        channel_params: ChannelParams | None = None,
+        medium_config: MediumConfig | None = None,
+        world_config: WorldConfig | None = None,
+        module_config: ModuleConfig | None = None,
+        tick_s: float = 0.05,
+    ) -> None:
+        if not tick_s > 0:
+            raise ConfigError(f"SimWorld tick_s must be > 0, got {tick_s}")
+        self.scene = scene if scene is not None else default_scene()
+        if not self.scene.robots:
+            raise ConfigError(f"{self.scene.source}: the scene has no robots")
+        self.seed = seed
+        self.tick_s = tick_s
+        world_seq, channel_seq, medium_seq = np.random.SeedSequence(seed).spawn(3)
+        self.world = World(self.scene, rng=np.random.default_rng(world_seq), config=world_config)
+        self.channel = Channel(len(self.world.names), channel_params, seed=channel_seq)
+        self.medium = Medium(
+            self.world.truth,
+            self.channel,
+            seed=int(medium_seq.generate_state(1)[0]),
+            config=medium_config,
+            before_transmit=self._sync,
+        )
+        self._origin_s: float | None = None
+        """Loop time at which the world's clock reads 0 (set on first use)."""
+        self._emulators: dict[str, XBeeEmulator] = {}
+        self._hosts: dict[str, PipeEnd] = {}
+        for node, name in enumerate(self.world.names):
+            emulator, host = emulated_module(
+                self.medium, node, module_config, name=f"emulated://{name}"
+            )
+            self._emulators[name] = emulator
+            self._hosts[name] = host
+
+    @property
+    def names(self) -> tuple[str, ...]:
+        """Robot names, in node order."""
+        return self.world.names
+
+    @property
+    def truth(self) -> GroundTruth:
+        """Ground truth, for metrics and plots only."""
+        return self.world.truth
+
+    def url(self, robot: str) -> str:
+        """The port URL a bot's radio opens to reach this robot's emulated XBee."""
+        self._check(robot)
+        return f"emulated://{robot}"
+
+    def resolve(self, spec: PortSpec) -> ByteStream:
+        """The host end of the emulated module named by an ``emulated://`` URL."""
+        if spec.scheme != "emulated":
+            raise ConfigError(f"{spec} is not an emulated:// port")
+        self._check(spec.path)
+        return self._hosts[spec.path]
+
+    def stream(self, robot: str) -> PipeEnd:
+        """The host end of a robot's emulated module."""
+        self._check(robot)
+        return self._hosts[robot]
+
+    def emulator(self, robot: str) -> XBeeEmulator:
+        self._check(robot)
+        return self._emulators[robot]
+
+    def motor_port(self, robot: str) -> SimMotorPort:
+        """The motor port of one robot (it reaches only that robot's wheels and battery)."""
+        self._check(robot)
+        return SimMotorPort.for_robot(self.world, robot)
+
+    def place(self, robot: str, x_m: float, y_m: float, heading_rad: float = 0.0) -> None:
+        """Move a robot by hand (as an experimenter would), at the current time."""
+        self._sync(asyncio.get_running_loop().time())
+        self.world.place(robot, x_m, y_m, heading_rad)
+
+    async def run(self) -> None:
+        """Run every emulated module and keep the world advancing, until cancelled."""
+        async with asyncio.TaskGroup() as group:
+            for emulator in self._emulators.values():
+                group.create_task(emulator.run())
+            group.create_task(self._clock())
+
+    async def _clock(self) -> None:
+        loop = asyncio.get_running_loop()
+        while True:
+            self._sync(loop.time())
+            await asyncio.sleep(self.tick_s)
+
+    def _sync(self, now_s: float) -> None:
+        if self._origin_s is None:
+            self._origin_s = now_s
+        world_s = now_s - self._origin_s
+        if world_s > self.world.now_s:
+            self.world.advance_to(world_s)
+
+    def _check(self, robot: str) -> None:
+        if robot not in self._hosts:
+            raise ConfigError(
+                f"no robot {robot!r} in {self.scene.source}; robots: {', '.join(self.names)}"
+            )

@@ -1,0 +1,93 @@
+"""The assembled world: emulated modules on the calibrated channel, placed robots."""
+
+from __future__ import annotations
+
+import asyncio
+
+import pytest
+
+from swarm.actors import vtime
+from swarm.errors import ConfigError
+from swarm.protocol.xbee import (
+    AtCommand,
+    AtResponse,
+    FrameDecoder,
+    RxPacket16,
+    TxRequest16,
+    encode_frame,
+)
+from swarm.sim.scene import RobotStart, default_scene
+from swarm.sim.simworld import SimWorld
+from swarm.transport import parse_port_url
+
+
+def _two_bots(distance_m: float) -> SimWorld:
+    scene = default_scene().with_robots(
+        [RobotStart("01", 1.0, 2.0), RobotStart("02", 1.0 + distance_m, 2.0, 3.14159)]
+    )
+    return SimWorld(scene, seed=3)
+
+
+async def _frames(stream: object, decoder: FrameDecoder, count: int) -> list[object]:
+    out: list[object] = []
+    while len(out) < count:
+        out.extend(decoder.feed(await stream.read()))  # type: ignore[attr-defined]
+    return out
+
+
+async def _exchange(distance_m: float, packets: int) -> list[int]:
+    sim = _two_bots(distance_m)
+    runner = asyncio.create_task(sim.run())
+    a, b = sim.resolve(parse_port_url("emulated://01")), sim.stream("02")
+    dec_a, dec_b = FrameDecoder(), FrameDecoder()
+    for stream, dec, my in ((a, dec_a, 1), (b, dec_b, 2)):
+        await stream.write(encode_frame(AtCommand(1, "MY", my.to_bytes(2, "big"))))
+        (response,) = await _frames(stream, dec, 1)
+        assert isinstance(response, AtResponse)
+        assert response.status == 0
+    rssi = []
+    for i in range(packets):
+        await a.write(encode_frame(TxRequest16(0, 2, 0x00, bytes([i]))))
+        (rx,) = await _frames(b, dec_b, 1)
+        assert isinstance(rx, RxPacket16)
+        assert rx.source == 1
+        rssi.append(rx.rssi_dbm)
+        await asyncio.sleep(0.3)
+    runner.cancel()
+    return rssi
+
+
+def test_rssi_falls_with_distance_through_the_real_frames() -> None:
+    near = vtime.run(_exchange(0.3, 20))
+    far = vtime.run(_exchange(2.0, 20))
+    assert max(far) < max(near)
+    assert all(-92 <= r <= -20 for r in near + far)
+
+
+def test_same_seed_same_readings() -> None:
+    assert vtime.run(_exchange(1.0, 15)) == vtime.run(_exchange(1.0, 15))
+
+
+def test_world_clock_advances_with_the_loop() -> None:
+    async def main() -> float:
+        sim = _two_bots(1.0)
+        runner = asyncio.create_task(sim.run())
+        await sim.motor_port("01").set_pwm(0.2, 0.2)
+        await asyncio.sleep(2.0)
+        runner.cancel()
+        return sim.truth.pose("01").x_m
+
+    assert vtime.run(main()) > 1.1
+
+
+def test_place_and_unknown_robot() -> None:
+    async def main() -> None:
+        sim = _two_bots(1.0)
+        sim.place("01", 3.0, 1.0, 0.0)
+        assert sim.truth.pose("01").x_m == pytest.approx(3.0)
+        with pytest.raises(ConfigError, match="no robot 'nine'"):
+            sim.resolve(parse_port_url("emulated://nine"))
+        with pytest.raises(ConfigError, match="cannot place"):
+            sim.place("01", -1.0, 1.0)
+
+    vtime.run(main())
