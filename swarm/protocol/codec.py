@@ -96,7 +96,10 @@ class _ReplayWindow:
     def check_and_record(self, counter: int) -> bool:
         if counter > self.highest:
             shift = counter - self.highest
-            self.bitmap = ((self.bitmap << shift) | 1) & ((1 << _REPLAY_WINDOW) - 1)
+            if shift >= _REPLAY_WINDOW:
+                self.bitmap = 1
+            else:
+                self.bitmap = ((self.bitmap << shift) | 1) & ((1 << _REPLAY_WINDOW) - 1)
             self.highest = counter
             return True
         offset = self.highest - counter
@@ -180,9 +183,11 @@ def encode(msg: Message, key: SwarmKey | None = None) -> bytes:
 
 def decode(data: bytes, key: SwarmKey | None = None) -> Message:
     """Decode one message; see the module docstring for what is rejected."""
+    if not isinstance(data, bytes | bytearray | memoryview):
+        raise DecodeError(f"expected bytes, got {type(data).__name__}")
     try:
         view = bytes(data)
-    except TypeError as exc:
+    except (TypeError, ValueError) as exc:
         raise DecodeError(f"expected bytes, got {type(data).__name__}") from exc
     if len(view) < HEADER_BYTES:
         raise DecodeError(f"message of {len(view)} bytes is shorter than its header")
@@ -190,13 +195,18 @@ def decode(data: bytes, key: SwarmKey | None = None) -> Message:
         raise DecodeError(f"message of {len(view)} bytes exceeds one XBee frame")
     first, kind_code, src, dst, epoch, seq = _HEADER.unpack_from(view)
     version, flags = first >> 4, first & 0x0F
-    if version != VERSION:
-        raise DecodeError(f"unsupported message version {version} (this is version {VERSION})")
-    if flags & ~_KNOWN_FLAGS:
-        raise DecodeError(f"unknown message flags {flags:#x}")
+    try:
+        if version != VERSION:
+            raise DecodeError(f"unsupported message version {version} (this is version {VERSION})")
+        if flags & ~_KNOWN_FLAGS:
+            raise DecodeError(f"unknown message flags {flags:#x}")
+        if key is not None and not flags & _FLAG_AUTHENTICATED:
+            raise AuthenticationError("unauthenticated message while a swarm key is configured")
+    except (DecodeError, AuthenticationError):
+        if key is not None:
+            key.forged += 1
+        raise
     authenticated = bool(flags & _FLAG_AUTHENTICATED)
-    if key is not None and not authenticated:
-        raise AuthenticationError("unauthenticated message while a swarm key is configured")
     if key is None and authenticated:
         raise AuthenticationError("authenticated message but no swarm key is configured")
     end = len(view)

@@ -67,7 +67,20 @@ _I = InitiatorState
 _R = ResponderState
 
 INITIATOR_TRANSITIONS: list[dict[str, Any]] = [
-    {"trigger": "start", "source": _I.IDLE, "dest": _I.SENDING, "after": "_send_first"},
+    {
+        "trigger": "start",
+        "source": _I.IDLE,
+        "dest": _I.SENDING,
+        "conditions": "budget_left",
+        "after": "_send_first",
+    },
+    {
+        "trigger": "start",
+        "source": _I.IDLE,
+        "dest": None,
+        "unless": "budget_left",
+        "after": "_fail_unsent",
+    },
     {
         "trigger": "retry_timeout",
         "source": _I.SENDING,
@@ -257,6 +270,14 @@ class InitiatorCycle(_TableMachine[InitiatorState]):
         if self.current is not None and self.current.attempts > 0:
             self.retransmissions += 1
         self._send(event.kwargs["now"])
+
+    def budget_left(self, event: Any) -> bool:
+        pending: Pending = event.kwargs["pending"]
+        return pending.attempts < self._config.max_attempts
+
+    def _fail_unsent(self, event: Any) -> None:
+        self.current = event.kwargs["pending"]
+        self._fail(event)
 
     def attempts_left(self, event: Any) -> bool:
         return self.current is not None and self.current.attempts < self._config.max_attempts

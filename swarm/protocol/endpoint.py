@@ -255,8 +255,10 @@ class Endpoint:
             responder.stale_stop_ack()
 
     def _maybe_start(self, now: float) -> None:
-        if self._queue and not self.busy:
+        while self._queue and not self.busy:
             self.initiator.start(self._queue.popleft(), now)
+            if self.initiator.current is None:
+                self.stats.failed += 1
 
     def _check_submission(self, dst: int, kind: Kind, payload: bytes) -> None:
         if not isinstance(kind, Kind) or not kind.is_command:
