@@ -1,0 +1,545 @@
+"""Mailboxes, actors and their supervisor: swarm's asyncio runtime.
+
+An :class:`Actor` owns one resource and one inbox, a bounded :class:`Mailbox`. Other
+tasks talk to it only by putting items in that inbox; nothing else is shared. Its
+:meth:`Actor.handle` step can be tested directly; :meth:`Actor.run` is the lifecycle
+(``on_start``, then :meth:`Actor.serve`, which loops get -> handle until the inbox is
+closed and drained, then ``on_stop``).
+
+A :class:`Supervisor` runs actors inside one :class:`asyncio.TaskGroup`.
+
+Guaranteed:
+
+- Mailboxes never grow past ``maxsize``. ``BLOCK`` makes :meth:`Mailbox.put` wait
+  (back-pressure, for commands), ``DROP_OLDEST`` discards and counts the oldest item
+  (for perishable data such as RSSI samples), ``REJECT`` raises :class:`MailboxFull`.
+  ``put_nowait`` never waits: under ``BLOCK`` it raises :class:`MailboxFull` when full.
+- Items are taken in FIFO order. After :meth:`Mailbox.close`, ``put`` raises
+  :class:`MailboxClosed`, every waiter is woken, ``get`` still returns the items left
+  and then raises :class:`MailboxClosed`.
+- The supervisor starts actors in dependency order, waiting for each one's
+  ``on_start`` to return before starting the actors that depend on it.
+- A crashed actor (its ``run`` raised an ``Exception``) is restarted after an
+  exponential back-off slept with :func:`asyncio.sleep` (so it runs in virtual time).
+  More than ``max_restarts`` crashes within ``window_s`` raise :class:`EscalationError`
+  out of :meth:`Supervisor.run`, chained to the last crash.
+- Shutdown hooks run on every way out of :meth:`Supervisor.run` (normal end, stop,
+  escalation, cancellation), each exactly once per run, in reverse registration order,
+  even if an earlier hook fails or the run is cancelled while they run.
+- :meth:`Supervisor.stop` stops actors in reverse dependency order: each actor's
+  :meth:`Actor.stop` (by default: close its inbox) is called and its task awaited (or
+  cancelled after ``stop_timeout_s``) before the next. No task outlives ``run``.
+- On an escalation or a cancellation the other actors are cancelled (their
+  ``on_stop`` runs), not drained.
+
+Not guaranteed:
+
+- The item being handled when an actor crashed is not retried; items still in its
+  inbox are kept for the restarted actor.
+- An actor that never returns from ``on_start`` blocks the start of its dependents.
+- A mailbox belongs to one event loop (like :class:`asyncio.Queue`); it is not thread-safe.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import enum
+import inspect
+import logging
+from collections import deque
+from collections.abc import Awaitable, Callable, Iterable
+from dataclasses import dataclass
+from typing import Any, Generic, TypeVar
+
+from swarm.errors import ConfigError, SwarmError
+
+__all__ = [
+    "Actor",
+    "EscalationError",
+    "Mailbox",
+    "MailboxClosed",
+    "MailboxFull",
+    "Overflow",
+    "RestartPolicy",
+    "ShutdownHook",
+    "Supervisor",
+]
+
+T = TypeVar("T")
+
+log = logging.getLogger(__name__)
+
+
+class MailboxClosed(SwarmError):
+    """The mailbox is closed (and, for ``get``, drained)."""
+
+
+class MailboxFull(SwarmError):
+    """A ``REJECT`` mailbox is full, or ``put_nowait`` on a full ``BLOCK`` mailbox."""
+
+
+class EscalationError(SwarmError):
+    """An actor crashed too often; the supervisor gave up. ``__cause__`` is the last crash."""
+
+    def __init__(self, actor: str, crashes: int, window_s: float) -> None:
+        super().__init__(f"actor {actor!r} crashed {crashes} times within {window_s:g} s")
+        self.actor = actor
+        self.crashes = crashes
+
+
+class Overflow(enum.Enum):
+    """What a full :class:`Mailbox` does with a new item."""
+
+    BLOCK = "block"
+    DROP_OLDEST = "drop_oldest"
+    REJECT = "reject"
+
+
+_Waiters = deque["asyncio.Future[bool]"]
+"""Futures of waiting getters or putters; the result is True if the deadline expired."""
+
+
+def _wake_one(waiters: _Waiters) -> None:
+    while waiters:
+        fut = waiters.popleft()
+        if not fut.done():
+            fut.set_result(False)
+            return
+
+
+def _wake_all(waiters: _Waiters) -> None:
+    while waiters:
+        fut = waiters.popleft()
+        if not fut.done():
+            fut.set_result(False)
+
+
+def _expire(fut: asyncio.Future[bool]) -> None:
+    if not fut.done():
+        fut.set_result(True)
+
+
+class Mailbox(Generic[T]):
+    """A bounded, closable FIFO with an explicit :class:`Overflow` policy."""
+
+    def __init__(self, maxsize: int, policy: Overflow = Overflow.BLOCK, *, name: str = "") -> None:
+        if maxsize < 1:
+            raise ConfigError(f"mailbox maxsize must be at least 1, not {maxsize}")
+        self.maxsize = maxsize
+        self.policy = policy
+        self.name = name
+        self.dropped = 0
+        """Items discarded by ``DROP_OLDEST``."""
+        self.rejected = 0
+        """Items refused because the mailbox was full (``REJECT``, or ``put_nowait``)."""
+        self._items: deque[T] = deque()
+        self._getters: _Waiters = deque()
+        self._putters: _Waiters = deque()
+        self._closed = False
+
+    def __repr__(self) -> str:
+        state = "closed" if self._closed else "open"
+        size = f"{len(self._items)}/{self.maxsize}"
+        return f"<Mailbox {self.name!r} {size} {self.policy.name} {state}>"
+
+    def __len__(self) -> int:
+        return len(self._items)
+
+    @property
+    def closed(self) -> bool:
+        return self._closed
+
+    def full(self) -> bool:
+        return len(self._items) >= self.maxsize
+
+    def close(self) -> None:
+        """Refuse new items and wake every waiter. Idempotent."""
+        self._closed = True
+        _wake_all(self._getters)
+        _wake_all(self._putters)
+
+    def put_nowait(self, item: T) -> None:
+        """Add ``item`` without waiting, applying the policy if full."""
+        if self._closed:
+            raise MailboxClosed(f"mailbox {self.name!r} is closed")
+        if self.full():
+            if self.policy is not Overflow.DROP_OLDEST:
+                self.rejected += 1
+                raise MailboxFull(f"mailbox {self.name!r} is full ({self.maxsize} items)")
+            self._items.popleft()
+            self.dropped += 1
+        self._items.append(item)
+        _wake_one(self._getters)
+
+    async def put(self, item: T) -> None:
+        """Add ``item``; under ``BLOCK``, wait for space (back-pressure)."""
+        if self.policy is Overflow.BLOCK:
+            while self.full() and not self._closed:
+                await self._wait(self._putters, None)
+        self.put_nowait(item)
+
+    def get_nowait(self) -> T:
+        """Take the oldest item. Raises :class:`MailboxClosed` if closed and drained."""
+        if not self._items:
+            if self._closed:
+                raise MailboxClosed(f"mailbox {self.name!r} is closed")
+            raise asyncio.QueueEmpty
+        item = self._items.popleft()
+        _wake_one(self._putters)
+        return item
+
+    async def get(self, *, deadline: float | None = None) -> T:
+        """Take the oldest item, waiting if empty.
+
+        ``deadline`` is a time on the running loop's clock; if it passes with no item,
+        :class:`TimeoutError` is raised (no task cancellation is involved).
+        """
+        while not self._items:
+            if self._closed:
+                raise MailboxClosed(f"mailbox {self.name!r} is closed")
+            if deadline is not None and asyncio.get_running_loop().time() >= deadline:
+                raise TimeoutError
+            if await self._wait(self._getters, deadline) and not self._items:
+                raise TimeoutError
+        return self.get_nowait()
+
+    async def _wait(self, waiters: _Waiters, deadline: float | None) -> bool:
+        """Wait to be woken; True if ``deadline`` expired first."""
+        loop = asyncio.get_running_loop()
+        fut: asyncio.Future[bool] = loop.create_future()
+        waiters.append(fut)
+        timer = None if deadline is None else loop.call_at(deadline, _expire, fut)
+        try:
+            return await fut
+        except asyncio.CancelledError:
+            # We may have been woken just before the cancellation: pass the turn on.
+            if fut.done() and not fut.cancelled():
+                self._pass_on(waiters)
+            raise
+        finally:
+            if timer is not None:
+                timer.cancel()
+            if fut in waiters:
+                waiters.remove(fut)
+
+    def _pass_on(self, waiters: _Waiters) -> None:
+        if waiters is self._getters and self._items:
+            _wake_one(self._getters)
+        elif waiters is self._putters and not self.full():
+            _wake_one(self._putters)
+
+    def __aiter__(self) -> Mailbox[T]:
+        return self
+
+    async def __anext__(self) -> T:
+        try:
+            return await self.get()
+        except MailboxClosed:
+            raise StopAsyncIteration from None
+
+
+class Actor(Generic[T]):
+    """Owns one inbox; subclasses implement :meth:`handle`.
+
+    Override :meth:`serve` instead when the actor waits for more than its inbox (a
+    timer, a serial port); it must return once :meth:`stop` has been called.
+    """
+
+    def __init__(
+        self,
+        name: str,
+        *,
+        inbox: Mailbox[T] | None = None,
+        maxsize: int = 64,
+        policy: Overflow = Overflow.BLOCK,
+    ) -> None:
+        self.name = name
+        self.inbox: Mailbox[T] = inbox if inbox is not None else Mailbox(maxsize, policy, name=name)
+        self._started = asyncio.Event()
+
+    def __repr__(self) -> str:
+        return f"<{type(self).__name__} {self.name!r}>"
+
+    async def handle(self, item: T) -> None:
+        """Process one item. The unit that tests drive directly."""
+        raise NotImplementedError
+
+    async def on_start(self) -> None:
+        """Acquire the actor's resource. Called at every (re)start."""
+
+    async def on_stop(self) -> None:
+        """Release the actor's resource. Called on every way out of :meth:`run`."""
+
+    def stop(self) -> None:
+        """Ask the actor to finish: by default, close its inbox (it drains what is left)."""
+        self.inbox.close()
+
+    @property
+    def started(self) -> bool:
+        """True between the end of ``on_start`` and the end of ``run``."""
+        return self._started.is_set()
+
+    async def wait_started(self) -> None:
+        await self._started.wait()
+
+    async def serve(self) -> None:
+        """Loop get -> handle until the inbox is closed and drained."""
+        while True:
+            try:
+                item = await self.inbox.get()
+            except MailboxClosed:
+                return
+            await self.handle(item)
+
+    async def run(self) -> None:
+        """``on_start``, :meth:`serve`, and ``on_stop`` on every way out."""
+        try:
+            await self.on_start()
+            self._started.set()
+            await self.serve()
+        finally:
+            self._started.clear()
+            await self.on_stop()
+
+
+ShutdownHook = Callable[[], Awaitable[None] | None]
+
+
+@dataclass(frozen=True, slots=True)
+class RestartPolicy:
+    """How a :class:`Supervisor` restarts crashed actors."""
+
+    initial_backoff_s: float = 0.1
+    backoff_factor: float = 2.0
+    max_backoff_s: float = 10.0
+    max_restarts: int = 5
+    """Restarts allowed within ``window_s``; the crash after that escalates."""
+    window_s: float = 60.0
+    stop_timeout_s: float = 5.0
+    """How long :meth:`Supervisor.stop` waits for one actor before cancelling it."""
+
+    def __post_init__(self) -> None:
+        if self.initial_backoff_s < 0 or self.max_backoff_s < self.initial_backoff_s:
+            raise ConfigError("need 0 <= initial_backoff_s <= max_backoff_s")
+        if self.backoff_factor < 1 or self.max_restarts < 0 or self.window_s <= 0:
+            raise ConfigError("need backoff_factor >= 1, max_restarts >= 0, window_s > 0")
+
+    def backoff_s(self, recent_crashes: int) -> float:
+        """The delay before restart number ``recent_crashes`` (1 = first crash)."""
+        delay = self.initial_backoff_s * self.backoff_factor ** max(0, recent_crashes - 1)
+        return min(self.max_backoff_s, delay)
+
+
+@dataclass(slots=True)
+class _Entry:
+    actor: Actor[Any]
+    after: tuple[str, ...]
+    restart: bool
+    crashes: deque[float]
+    restarts: int = 0
+    task: asyncio.Task[None] | None = None
+    done: asyncio.Event | None = None
+
+
+class Supervisor:
+    """Starts, restarts and stops actors; see the module docstring for the guarantees."""
+
+    def __init__(self, policy: RestartPolicy | None = None, *, name: str = "supervisor") -> None:
+        self.policy = policy if policy is not None else RestartPolicy()
+        self.name = name
+        self._entries: dict[str, _Entry] = {}
+        self._hooks: list[tuple[str, ShutdownHook]] = []
+        self._stop_requested = asyncio.Event()
+        self._stopping = False
+        self._running = False
+
+    def add(self, actor: Actor[Any], *, after: Iterable[str] = (), restart: bool = True) -> None:
+        """Register ``actor``, to start after the actors named in ``after``."""
+        if self._running:
+            raise ConfigError("cannot add an actor to a running supervisor")
+        if actor.name in self._entries:
+            raise ConfigError(f"duplicate actor name {actor.name!r}")
+        self._entries[actor.name] = _Entry(actor, tuple(after), restart, deque())
+
+    def add_shutdown_hook(self, hook: ShutdownHook, *, name: str = "") -> None:
+        """Run ``hook`` (sync or async) on every way out of :meth:`run`; LIFO order."""
+        self._hooks.append((name or getattr(hook, "__name__", repr(hook)), hook))
+
+    def restarts(self, name: str) -> int:
+        """How many times the actor ``name`` was restarted."""
+        return self._entries[name].restarts
+
+    def start_order(self) -> list[str]:
+        """Actor names, dependencies first (ties in registration order)."""
+        order: list[str] = []
+        placed: set[str] = set()
+        for name, entry in self._entries.items():
+            for dep in entry.after:
+                if dep not in self._entries:
+                    raise ConfigError(f"actor {name!r} depends on unknown actor {dep!r}")
+        while len(order) < len(self._entries):
+            ready = [
+                n
+                for n, e in self._entries.items()
+                if n not in placed and all(d in placed for d in e.after)
+            ]
+            if not ready:
+                cycle = sorted(set(self._entries) - placed)
+                raise ConfigError(f"dependency cycle among actors {cycle}")
+            order.append(ready[0])
+            placed.add(ready[0])
+        return order
+
+    def stop(self) -> None:
+        """Ask :meth:`run` to stop every actor and return.
+
+        Call it on the loop (any task or callback); from another thread use
+        ``loop.call_soon_threadsafe(supervisor.stop)``.
+        """
+        self._stop_requested.set()
+
+    async def run(self) -> None:
+        """Run every actor until all have ended, :meth:`stop`, escalation or cancellation."""
+        self._running = True
+        self._stopping = False
+        try:
+            order = self.start_order()
+            async with asyncio.TaskGroup() as tg:
+                for name in order:
+                    entry = self._entries[name]
+                    entry.done = asyncio.Event()
+                    entry.task = tg.create_task(self._supervise(entry), name=f"actor:{name}")
+                    await self._until_started(entry)
+                await self._until_stop_or_all_done()
+                await self._stop_all(order)
+        except BaseExceptionGroup as group:
+            single = _unwrap(group)
+            if single is group:
+                raise
+            raise single from single.__cause__  # an escalation keeps its crash as cause
+        finally:
+            self._running = False
+            self._stop_requested.clear()
+            await self._run_hooks()
+
+    async def _until_started(self, entry: _Entry) -> None:
+        assert entry.done is not None
+        waiters = [
+            asyncio.ensure_future(entry.actor.wait_started()),
+            asyncio.ensure_future(entry.done.wait()),
+        ]
+        try:
+            await asyncio.wait(waiters, return_when=asyncio.FIRST_COMPLETED)
+        finally:
+            for w in waiters:
+                w.cancel()
+            await asyncio.gather(*waiters, return_exceptions=True)
+
+    async def _until_stop_or_all_done(self) -> None:
+        stop = asyncio.ensure_future(self._stop_requested.wait())
+        tasks: list[asyncio.Future[Any]] = [stop]
+        tasks += [e.task for e in self._entries.values() if e.task is not None]
+        try:
+            pending = set(tasks[1:])
+            while pending and not stop.done():
+                _, still = await asyncio.wait([stop, *pending], return_when=asyncio.FIRST_COMPLETED)
+                pending = still - {stop}
+        finally:
+            stop.cancel()
+            await asyncio.gather(stop, return_exceptions=True)
+
+    async def _stop_all(self, order: list[str]) -> None:
+        self._stopping = True
+        for name in reversed(order):
+            entry = self._entries[name]
+            if entry.task is None or entry.task.done():
+                continue
+            entry.actor.stop()
+            done, _ = await asyncio.wait([entry.task], timeout=self.policy.stop_timeout_s)
+            if not done:
+                log.warning(
+                    "%s: actor %r did not stop within %g s; cancelling",
+                    self.name,
+                    name,
+                    self.policy.stop_timeout_s,
+                )
+                entry.task.cancel()
+                await asyncio.wait([entry.task])
+
+    async def _supervise(self, entry: _Entry) -> None:
+        assert entry.done is not None
+        try:
+            while True:
+                try:
+                    await entry.actor.run()
+                    return
+                except Exception as exc:
+                    if self._stopping:
+                        log.warning(
+                            "%s: actor %r crashed while stopping: %r",
+                            self.name,
+                            entry.actor.name,
+                            exc,
+                        )
+                        return
+                    delay = self._record_crash(entry, exc)
+                await asyncio.sleep(delay)
+                entry.restarts += 1
+        finally:
+            entry.done.set()
+
+    def _record_crash(self, entry: _Entry, exc: Exception) -> float:
+        now = asyncio.get_running_loop().time()
+        entry.crashes.append(now)
+        while entry.crashes and entry.crashes[0] <= now - self.policy.window_s:
+            entry.crashes.popleft()
+        recent = len(entry.crashes)
+        name = entry.actor.name
+        if not entry.restart or recent > self.policy.max_restarts:
+            log.error(
+                "%s: actor %r crashed (%d within %g s); escalating",
+                self.name,
+                name,
+                recent,
+                self.policy.window_s,
+                exc_info=exc,
+            )
+            raise EscalationError(name, recent, self.policy.window_s) from exc
+        delay = self.policy.backoff_s(recent)
+        log.warning(
+            "%s: actor %r crashed (%r); restart in %g s", self.name, name, exc, delay, exc_info=exc
+        )
+        return delay
+
+    async def _run_hooks(self) -> None:
+        cancelled = False
+        for name, hook in reversed(self._hooks):
+            try:
+                result = hook()
+                if inspect.isawaitable(result):
+                    await result
+            except asyncio.CancelledError:
+                cancelled = True
+                log.error("%s: shutdown hook %r was cancelled", self.name, name)
+            except Exception:
+                log.exception("%s: shutdown hook %r failed", self.name, name)
+        if cancelled:
+            raise asyncio.CancelledError
+
+
+def _unwrap(group: BaseExceptionGroup[BaseException]) -> BaseException:
+    """The one exception a TaskGroup failed with (escalation first), else the group."""
+    flat: list[BaseException] = []
+
+    def walk(g: BaseExceptionGroup[BaseException]) -> None:
+        for exc in g.exceptions:
+            if isinstance(exc, BaseExceptionGroup):
+                walk(exc)
+            else:
+                flat.append(exc)
+
+    walk(group)
+    for exc in flat:
+        if isinstance(exc, EscalationError):
+            return exc
+    return flat[0] if len(flat) == 1 else group
