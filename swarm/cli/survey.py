@@ -46,7 +46,7 @@ def register(sub: Any) -> None:
         "--beacon-period-s",
         type=float,
         default=None,
-        help="transmitter beacon period; default: the radio's (0.02 s); 0.3 is the original's",
+        help="transmitter beacon period; default: the radio's (0.05 s); 0.3 is the original's",
     )
     p.add_argument("--seed", type=int, default=1, help="seed of the simulated world (1)")
     p.add_argument(
