@@ -91,3 +91,26 @@ def test_place_and_unknown_robot() -> None:
             sim.place("01", -1.0, 1.0)
 
     vtime.run(main())
+
+
+def test_real_time_mode_runs_the_same_world_on_an_ordinary_loop() -> None:
+    """Wall-clock mode: the world's clock follows the ordinary asyncio loop from zero."""
+
+    async def main() -> tuple[float, list[int]]:
+        loop = asyncio.get_running_loop()
+        assert not vtime.is_virtual(loop)
+        rssi = await _exchange(1.0, 2)
+        return loop.time(), rssi
+
+    _, rssi = asyncio.run(main())
+    assert len(rssi) == 2
+
+    async def clock() -> float:
+        sim = _two_bots(1.0)
+        runner = asyncio.create_task(sim.run())
+        await asyncio.sleep(0.25)
+        runner.cancel()
+        return sim.world.now_s
+
+    world_s = asyncio.run(clock())
+    assert 0.1 < world_s < 30.0
