@@ -7,8 +7,9 @@ each exposing ``register(subparsers)`` like the top-level commands.
 from __future__ import annotations
 
 import argparse
-import importlib
 from typing import Any
+
+from swarm.cli import register_modules
 
 __all__ = ["register"]
 
@@ -29,11 +30,4 @@ def register(sub: Any) -> None:
     radio_sub = parser.add_subparsers(
         dest="radio_command", metavar="<radio command>", required=True
     )
-    for name in _SUBCOMMANDS:
-        try:
-            module = importlib.import_module(name)
-        except ModuleNotFoundError as exc:
-            if exc.name != name:
-                raise
-            continue
-        module.register(radio_sub)
+    register_modules(radio_sub, _SUBCOMMANDS)
