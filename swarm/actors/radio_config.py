@@ -1,0 +1,347 @@
+"""The radio's vocabulary: its settings, the AT commands they become, the beacon-rate
+arithmetic, and the values it reports (send outcomes and counters).
+
+Addressing
+----------
+The protocol's addresses are bot ids (:class:`swarm.protocol.Message` ``src``/``dst``).
+The XBee 16-bit source address is ``MY = mac_base + address``. The default
+``mac_base = 0`` makes ``MY`` the bot id itself, so the 16-bit source of every received
+frame must equal the ``src`` inside it (the radio checks this). The original system
+used ``MY = 0x20NN`` for bot NN (FACTS §1); ``mac_base = 0x2000`` reproduces that
+numbering. ``MY`` must stay within 0..0xFFFD (0xFFFE switches 16-bit addressing off,
+0xFFFF is broadcast).
+
+Beacon budget
+-------------
+Every frame a bot hears crosses its serial line, so the receiving side is the
+bottleneck. At ``baud`` the line carries ``baud / 10`` bytes/s (8N1): 5760 at 57600.
+A received beacon is an RX frame of ``4`` (start, length, checksum) ``+ 5`` (type,
+source, RSSI, options) ``+ 14`` (the message header) = 23 bytes, or 39 with a
+:class:`~swarm.protocol.SwarmKey` (16 more bytes of counter and tag). So N other
+senders beaconing at f Hz need ``N · f · 23 ≤ 5760 · headroom`` (about 250 frames/s at
+headroom 1, 200 at the default 0.8; 118 with a key). The default period 0.05 s (20 Hz)
+fills a 30-reading window in 1.5 s instead of the original 9 s, and fits
+``N ≤ 10`` other senders unauthenticated or ``N ≤ 5`` authenticated. The issue's
+example of 0.02 s (50 Hz) fits only ``N ≤ 4`` unauthenticated: use
+:func:`min_beacon_period_s` to pick a period for a given swarm. The serial line is not
+the only limit: the air is shared, and on the emulated medium 8 senders at 20 Hz lose
+about 18 % of their beacons to collisions (``bench/radio.py``).
+
+Guaranteed: a :class:`RadioConfig` that constructs has values the XBee Series 1 accepts
+(anything else raises :class:`~swarm.errors.ConfigError`). Not guaranteed: that a given
+module's firmware implements every optional command (``PL``, ``EE``, ``KY``); the
+radio reports a refused one as a :class:`~swarm.errors.LinkError` at start.
+"""
+
+from __future__ import annotations
+
+import enum
+from dataclasses import dataclass, field
+
+from swarm.errors import ConfigError
+from swarm.protocol.codec import HEADER_BYTES, TRAILER_BYTES
+from swarm.protocol.message import Message
+
+__all__ = [
+    "DEFAULT_BEACON_PERIOD_S",
+    "RX_FRAME_OVERHEAD_BYTES",
+    "AtSetting",
+    "BeaconSender",
+    "FailReason",
+    "LinkStats",
+    "Outcome",
+    "RadioConfig",
+    "RadioStats",
+    "SendFailed",
+    "Sent",
+    "at_settings",
+    "beacon_rx_bytes",
+    "max_beacon_senders",
+    "min_beacon_period_s",
+    "serial_bytes_per_s",
+]
+
+DEFAULT_BEACON_PERIOD_S = 0.05
+RX_FRAME_OVERHEAD_BYTES = 4 + 5
+"""Start byte, length and checksum, plus the RX-16 fields (type, source, RSSI, options)."""
+
+_MIN_CHANNEL, _MAX_CHANNEL = 0x0B, 0x1A
+_MAX_MY = 0xFFFD
+
+
+def serial_bytes_per_s(baud: int) -> float:
+    """What an 8N1 serial line carries per second: 10 bit times per byte."""
+    return baud / 10.0
+
+
+def beacon_rx_bytes(authenticated: bool = False) -> int:
+    """Serial bytes one received beacon (an empty-payload message) takes."""
+    return RX_FRAME_OVERHEAD_BYTES + HEADER_BYTES + (TRAILER_BYTES if authenticated else 0)
+
+
+def max_beacon_senders(
+    beacon_period_s: float,
+    *,
+    baud: int = 57600,
+    authenticated: bool = False,
+    headroom: float = 0.8,
+) -> int:
+    """How many other senders at ``beacon_period_s`` one receiver's line can carry."""
+    per_sender = beacon_rx_bytes(authenticated) / beacon_period_s
+    return int(serial_bytes_per_s(baud) * headroom // per_sender)
+
+
+def min_beacon_period_s(
+    other_senders: int,
+    *,
+    baud: int = 57600,
+    authenticated: bool = False,
+    headroom: float = 0.8,
+) -> float:
+    """The shortest beacon period that keeps ``other_senders`` within the serial budget."""
+    if other_senders < 0:
+        raise ConfigError(f"other_senders must be >= 0, got {other_senders}")
+    budget = serial_bytes_per_s(baud) * headroom
+    return other_senders * beacon_rx_bytes(authenticated) / budget
+
+
+@dataclass(frozen=True, slots=True)
+class AtSetting:
+    """One AT command the radio sends at start; ``verify`` reads it back afterwards."""
+
+    command: str
+    value: bytes
+    verify: bool = True
+
+
+@dataclass(frozen=True, slots=True)
+class RadioConfig:
+    """A bot's radio settings. Times in seconds, rates in bytes per second."""
+
+    address: int
+    """The bot id (protocol address); the module's ``MY`` is ``mac_base + address``."""
+    channel: int = 0x0E
+    pan_id: int = 0x9999
+    api_mode: int | None = None
+    """1 or 2; None takes the port URL's ``api``. The radio sets ``AP`` if it differs."""
+    power_level: int | None = None
+    """``PL`` 0..4 (-10 to 0 dBm on Series 1); None leaves the module's setting."""
+    aes_key: bytes | None = None
+    """16 bytes: sets ``EE=1`` and ``KY``. None leaves ``EE`` as it is."""
+    mac_base: int = 0
+    beacon_period_s: float = DEFAULT_BEACON_PERIOD_S
+    beacon_jitter: float = 0.1
+    """Each beacon interval is ``beacon_period_s · (1 ± beacon_jitter)``, uniformly."""
+    at_timeout_s: float = 1.0
+    tx_status_timeout_s: float = 2.0
+    """A frame whose TX status has not come back by then is reported failed."""
+    max_in_flight: int = 8
+    """Frames written and awaiting their TX status; more wait in the send queue."""
+    send_queue_size: int = 64
+    serial_budget_bytes_per_s: float | None = None
+    """None: ``baud / 10`` of the port. A pty has no baud; tests may raise it."""
+    serial_burst_bytes: int = 128
+    reconnect_initial_s: float = 0.1
+    reconnect_max_s: float = 5.0
+    reconnect_factor: float = 2.0
+    max_reconnect_attempts: int | None = None
+    """Consecutive failed reconnections before the radio gives up; None: never."""
+    verify_settings: bool = True
+    write_to_flash: bool = False
+    """Send ``WR`` after configuring (wears the module's flash; off by default)."""
+
+    def __post_init__(self) -> None:
+        _range("address", self.address, 0, _MAX_MY)
+        _range("mac_base", self.mac_base, 0, _MAX_MY)
+        if self.mac_base + self.address > _MAX_MY:
+            raise ConfigError(
+                f"MY = mac_base + address = {self.mac_base + self.address:#x} exceeds {_MAX_MY:#x}"
+            )
+        _range("channel", self.channel, _MIN_CHANNEL, _MAX_CHANNEL)
+        _range("pan_id", self.pan_id, 0, 0xFFFF)
+        if self.api_mode is not None and self.api_mode not in (1, 2):
+            raise ConfigError(f"api_mode must be 1 or 2, got {self.api_mode!r}")
+        if self.power_level is not None:
+            _range("power_level", self.power_level, 0, 4)
+        if self.aes_key is not None and (
+            not isinstance(self.aes_key, bytes) or len(self.aes_key) != 16
+        ):
+            raise ConfigError("aes_key must be exactly 16 bytes")
+        for name in ("beacon_period_s", "at_timeout_s", "tx_status_timeout_s"):
+            _positive(name, getattr(self, name))
+        if not 0.0 <= self.beacon_jitter <= 0.5:
+            raise ConfigError(f"beacon_jitter must be within 0..0.5, got {self.beacon_jitter!r}")
+        _range("max_in_flight", self.max_in_flight, 1, 128)
+        _range("send_queue_size", self.send_queue_size, 1, 1 << 20)
+        if self.serial_budget_bytes_per_s is not None:
+            _positive("serial_budget_bytes_per_s", self.serial_budget_bytes_per_s)
+        _range("serial_burst_bytes", self.serial_burst_bytes, 1, 1 << 20)
+        if not 0 <= self.reconnect_initial_s <= self.reconnect_max_s:
+            raise ConfigError("need 0 <= reconnect_initial_s <= reconnect_max_s")
+        if self.reconnect_factor < 1:
+            raise ConfigError("reconnect_factor must be >= 1")
+        if self.max_reconnect_attempts is not None and self.max_reconnect_attempts < 0:
+            raise ConfigError("max_reconnect_attempts must be >= 0 or None")
+
+    @property
+    def my_address(self) -> int:
+        """The module's 16-bit ``MY``."""
+        return self.mac_base + self.address
+
+    def mac_for(self, bot: int) -> int:
+        """The 16-bit XBee address of bot ``bot`` (0xFFFF stays broadcast)."""
+        return 0xFFFF if bot == 0xFFFF else self.mac_base + bot
+
+    def backoff_s(self, failures: int) -> float:
+        """The wait before reconnection attempt ``failures`` (1 = the first)."""
+        delay = self.reconnect_initial_s * self.reconnect_factor ** max(0, failures - 1)
+        return min(self.reconnect_max_s, delay)
+
+    def budget_bytes_per_s(self, baud: int) -> float:
+        if self.serial_budget_bytes_per_s is not None:
+            return self.serial_budget_bytes_per_s
+        return serial_bytes_per_s(baud)
+
+
+def at_settings(config: RadioConfig) -> list[AtSetting]:
+    """The AT commands that configure a module for ``config``, in order (after ``AP``)."""
+    out = [
+        AtSetting("MY", config.my_address.to_bytes(2, "big")),
+        AtSetting("CH", bytes((config.channel,))),
+        AtSetting("ID", config.pan_id.to_bytes(2, "big")),
+    ]
+    if config.power_level is not None:
+        out.append(AtSetting("PL", bytes((config.power_level,))))
+    if config.aes_key is not None:
+        out.append(AtSetting("EE", b"\x01"))
+        out.append(AtSetting("KY", config.aes_key, verify=False))  # KY reads back empty
+    return out
+
+
+# --- what the radio reports ------------------------------------------------------
+
+
+class FailReason(enum.Enum):
+    NO_ACK = "no ACK (all MAC retries used)"
+    CCA_FAILURE = "CCA failure (channel busy)"
+    PURGED = "purged by the module"
+    UNKNOWN_STATUS = "unknown TX status"
+    STATUS_TIMEOUT = "no TX status in time"
+    QUEUE_FULL = "send queue full"
+    LINK_DOWN = "link down"
+    LINK_LOST = "link lost while in flight"
+    STOPPED = "radio stopped"
+    ENCODE_ERROR = "message cannot be encoded"
+
+
+@dataclass(frozen=True, slots=True)
+class Sent:
+    """The module reported TX status 0 for ``message``."""
+
+    message: Message
+    frame_id: int
+    time_s: float
+
+
+@dataclass(frozen=True, slots=True)
+class SendFailed:
+    """``message`` was not (or not known to be) transmitted."""
+
+    message: Message
+    reason: FailReason
+    time_s: float
+    detail: str = ""
+
+
+Outcome = Sent | SendFailed
+
+
+_LINK_FIELDS = {
+    FailReason.NO_ACK: "no_ack",
+    FailReason.CCA_FAILURE: "cca_failure",
+    FailReason.PURGED: "purged",
+    FailReason.UNKNOWN_STATUS: "unknown_status",
+    FailReason.STATUS_TIMEOUT: "status_timeout",
+    FailReason.LINK_LOST: "link_lost",
+}
+
+
+@dataclass(slots=True)
+class LinkStats:
+    """Outcomes towards one destination (a bot, or 0xFFFF for broadcasts)."""
+
+    written: int = 0
+    success: int = 0
+    no_ack: int = 0
+    cca_failure: int = 0
+    purged: int = 0
+    unknown_status: int = 0
+    status_timeout: int = 0
+    link_lost: int = 0
+    not_written: int = 0
+    """Failed before reaching the module: queue full, link down, stopped, encoding."""
+
+    def record(self, outcome: Outcome) -> None:
+        """Count one outcome."""
+        if isinstance(outcome, Sent):
+            self.success += 1
+            return
+        name = _LINK_FIELDS.get(outcome.reason, "not_written")
+        setattr(self, name, getattr(self, name) + 1)
+
+
+@dataclass(slots=True)
+class RadioStats:
+    """Counters of one radio actor; they never affect behaviour."""
+
+    connects: int = 0
+    disconnects: int = 0
+    reconnect_failures: int = 0
+    frames_written: int = 0
+    bytes_written: int = 0
+    at_commands: int = 0
+    beacons_sent: int = 0
+    beacons_skipped: int = 0
+    bytes_read: int = 0
+    frames_received: int = 0
+    rx_packets: int = 0
+    delivered: int = 0
+    beacons_received: int = 0
+    no_receiver: int = 0
+    decode_errors: int = 0
+    forged: int = 0
+    replayed: int = 0
+    source_mismatch: int = 0
+    unmatched_status: int = 0
+    unexpected_frames: int = 0
+    frame_errors_closed: int = 0
+    """Frame-decoder errors of sessions that have ended (see ``RadioActor.frame_errors``)."""
+    links: dict[int, LinkStats] = field(default_factory=dict)
+
+    def link(self, dest: int) -> LinkStats:
+        stats = self.links.get(dest)
+        if stats is None:
+            stats = self.links[dest] = LinkStats()
+        return stats
+
+
+@dataclass(frozen=True, slots=True)
+class BeaconSender:
+    """What the beacons of one sender looked like (``lost`` = gaps in its counter)."""
+
+    sender: int
+    epoch: int
+    last_seq: int
+    received: int
+    lost: int
+    out_of_order: int
+
+
+def _range(name: str, value: int, low: int, high: int) -> None:
+    if not isinstance(value, int) or isinstance(value, bool) or not low <= value <= high:
+        raise ConfigError(f"{name} must be an integer within {low:#x}..{high:#x}, got {value!r}")
+
+
+def _positive(name: str, value: float) -> None:
+    if not value > 0:
+        raise ConfigError(f"{name} must be > 0, got {value!r}")
