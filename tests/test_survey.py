@@ -102,11 +102,16 @@ def test_same_seed_same_files(tmp_path: Path) -> None:
 
 
 def test_stationary_readings_are_as_far_apart_as_the_real_data(tmp_path: Path) -> None:
-    args = ["survey", "--stationary", "1.5", "--windows", "2", "--beacon-period-s", "0.3"]
+    args = ["survey", "--stationary", "1.5", "--windows", "4", "--beacon-period-s", "0.3"]
     assert main([*args, "--out", str(tmp_path)]) == 0
     rows = list(csv.DictReader((tmp_path / "readings.csv").open()))
     assert {r["direction"] for r in rows} == {"stationary"}
     times = [float(r["t_s"]) for r in rows]
-    gaps = [b - a for a, b in itertools.pairwise(times)]
     assert times == sorted(times)
-    assert sum(gaps[:29]) / 29 == pytest.approx(0.3, abs=0.01)
+    gaps = [
+        b - a
+        for start in range(0, len(times), 30)
+        for a, b in itertools.pairwise(times[start : start + 30])
+    ]
+    assert len(gaps) == 4 * 29
+    assert sum(gaps) / len(gaps) == pytest.approx(0.3, abs=0.01)  # beacons jitter by +-10 %

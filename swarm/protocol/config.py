@@ -28,6 +28,10 @@ class CycleConfig:
     """Responder: time between ACKs while no STOP_ACK has arrived."""
     max_acks: int = 5
     """Responder: ACKs sent in one cycle before it stops waiting for STOP_ACK."""
+    retry_spread: float = 0.25
+    """Each bot's resend and re-ACK periods are stretched by a fixed fraction of this
+    (0 to ``retry_spread``), derived from its address, so two bots never retry in
+    lock-step and collide on every attempt. 0 turns it off."""
     max_payload_bytes: int = MAX_PAYLOAD_AUTHENTICATED
     """Largest payload ``submit`` accepts (fits one XBee frame even with a key)."""
 
@@ -40,6 +44,8 @@ class CycleConfig:
             value = getattr(self, name)
             if not (isinstance(value, int) and value >= 1):
                 raise ConfigError(f"CycleConfig.{name} must be an integer >= 1, got {value!r}")
+        if not (isinstance(self.retry_spread, int | float) and 0 <= self.retry_spread <= 1):
+            raise ConfigError(f"CycleConfig.retry_spread must be 0..1, got {self.retry_spread!r}")
         if not 0 <= self.max_payload_bytes <= MAX_PAYLOAD_UNAUTHENTICATED:
             raise ConfigError(
                 f"CycleConfig.max_payload_bytes must be 0..{MAX_PAYLOAD_UNAUTHENTICATED} "
@@ -49,4 +55,14 @@ class CycleConfig:
     @property
     def command_lifetime_s(self) -> float:
         """Longest time an initiator keeps one command alive (without yields)."""
-        return self.max_attempts * self.retry_interval_s
+        return self.max_attempts * self.retry_interval_s * (1 + self.retry_spread)
+
+    def spread(self, address: int) -> float:
+        """The stretch factor (1 to 1 + retry_spread) of bot ``address``'s periods.
+
+        A golden-ratio sequence on the address: deterministic (the protocol draws no
+        random numbers), constant for a bot, and different for different bots, so two
+        bots that start together drift further apart with every resend.
+        """
+        frac = ((address + 1) * 0.6180339887498949) % 1.0
+        return 1.0 + self.retry_spread * frac

@@ -263,7 +263,8 @@ class InitiatorCycle(_TableMachine[InitiatorState]):
         cmd = self.current.command
         self._out.append(Message(cmd.kind, self.address, cmd.dst, cmd.seq, self.epoch, cmd.payload))
         self.current = Pending(cmd, self.current.attempts + 1)
-        self.deadline = now + self._config.retry_interval_s
+        stretch = self._config.spread(self.address)
+        self.deadline = now + self._config.retry_interval_s * stretch
 
     def _send_first(self, event: Any) -> None:
         self.current = event.kwargs["pending"]
@@ -397,7 +398,8 @@ class ResponderCycle(_TableMachine[ResponderState]):
         assert c is not None
         self._out.append(Message(Kind.ACK, self.address, c.peer, c.seq, c.epoch))
         self.acks += 1
-        self.deadline = event.kwargs["now"] + self._config.ack_interval_s
+        stretch = self._config.spread(self.address)
+        self.deadline = event.kwargs["now"] + self._config.ack_interval_s * stretch
 
     def acks_left(self, event: Any) -> bool:
         return self.acks < self._config.max_acks

@@ -63,7 +63,9 @@ def test_handle_answers_a_command_and_publishes_delivered() -> None:
 def test_tick_resends_on_the_loop_clock() -> None:
     async def main() -> list[tuple[float, Kind]]:
         link = RecordingLink()
-        actor = ProtocolActor(Endpoint(address=1, epoch=7), link)
+        actor = ProtocolActor(
+            Endpoint(address=1, epoch=7, config=CycleConfig(retry_spread=0.0)), link
+        )
         await actor.handle(Message(Kind.ASCEND_START, 2, 1, seq=1, epoch=3))
         deadline = actor.endpoint.next_deadline()
         assert deadline is not None
@@ -141,7 +143,7 @@ def test_an_unreachable_peer_fails_after_the_retry_budget() -> None:
     outcome, when, retransmissions = vtime.run(main())
     assert isinstance(outcome, Failed)
     config = CycleConfig()
-    assert when == pytest.approx(config.max_attempts * config.retry_interval_s)
+    assert when == pytest.approx(config.max_attempts * config.retry_interval_s * config.spread(1))
     assert retransmissions == config.max_attempts - 1
 
 

@@ -24,7 +24,9 @@ from swarm.protocol import (
     ResponderState,
 )
 
-CONFIG = CycleConfig(retry_interval_s=1.0, max_attempts=3, ack_interval_s=0.5, max_acks=2)
+CONFIG = CycleConfig(
+    retry_interval_s=1.0, max_attempts=3, ack_interval_s=0.5, max_acks=2, retry_spread=0.0
+)
 A, B, C = 1, 2, 3  # a lower address has priority
 
 
@@ -359,3 +361,31 @@ def test_messages_for_other_bots_are_ignored() -> None:
     ack = one(b)
     c.receive_message(ack, 0.0)  # overheard: changes nothing
     assert idle(c)
+
+
+def test_retry_spread_keeps_two_bots_out_of_lock_step() -> None:
+    """Crossing commands submitted at one instant must not resend at one instant."""
+    config = CycleConfig(retry_interval_s=0.1, ack_interval_s=0.1)
+    a, b = Endpoint(A, 1, config), Endpoint(B, 1, config)
+    a.submit(B, Kind.ASCEND_START, now=0.0)
+    b.submit(A, Kind.ASCEND_START, now=0.0)
+    times: dict[int, list[float]] = {A: [], B: []}
+    for ep in (a, b):
+        for _ in range(config.max_attempts - 1):
+            deadline = ep.next_deadline()
+            assert deadline is not None
+            times[ep.address].append(deadline)
+            ep.handle_timer(deadline)
+    gaps = [abs(x - y) for x, y in zip(times[A], times[B], strict=True)]
+    assert min(gaps) > 0.002  # far more than one frame's airtime (about 1 ms)
+    for ep in (a, b):
+        periods = [
+            y - x for x, y in zip([0.0, *times[ep.address]], times[ep.address], strict=False)
+        ]
+        assert all(0.1 <= p <= 0.1 * (1 + config.retry_spread) + 1e-9 for p in periods)
+
+
+def test_no_spread_gives_the_exact_interval() -> None:
+    ep = Endpoint(A, 1, CycleConfig(retry_interval_s=0.1, retry_spread=0.0))
+    ep.submit(B, Kind.ARRIVAL, now=2.0)
+    assert ep.next_deadline() == 2.1
