@@ -63,6 +63,7 @@ __all__ = [
     "RestartPolicy",
     "ShutdownHook",
     "Supervisor",
+    "leaf_exceptions",
 ]
 
 T = TypeVar("T")
@@ -273,6 +274,13 @@ class Actor(Generic[T]):
     def stop(self) -> None:
         """Ask the actor to finish: by default, close its inbox (it drains what is left)."""
         self.inbox.close()
+
+    def _mark_started(self, started: bool = True) -> None:
+        """For actors that override :meth:`run`: say when they are (no longer) ready."""
+        if started:
+            self._started.set()
+        else:
+            self._started.clear()
 
     @property
     def started(self) -> bool:
@@ -527,18 +535,20 @@ class Supervisor:
             raise asyncio.CancelledError
 
 
+def leaf_exceptions(group: BaseExceptionGroup[BaseException]) -> list[BaseException]:
+    """Every exception inside ``group`` and its nested groups, depth first."""
+    leaves: list[BaseException] = []
+    for exc in group.exceptions:
+        if isinstance(exc, BaseExceptionGroup):
+            leaves.extend(leaf_exceptions(exc))
+        else:
+            leaves.append(exc)
+    return leaves
+
+
 def _unwrap(group: BaseExceptionGroup[BaseException]) -> BaseException:
     """The one exception a TaskGroup failed with (escalation first), else the group."""
-    flat: list[BaseException] = []
-
-    def walk(g: BaseExceptionGroup[BaseException]) -> None:
-        for exc in g.exceptions:
-            if isinstance(exc, BaseExceptionGroup):
-                walk(exc)
-            else:
-                flat.append(exc)
-
-    walk(group)
+    flat = leaf_exceptions(group)
     for exc in flat:
         if isinstance(exc, EscalationError):
             return exc

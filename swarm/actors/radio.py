@@ -78,7 +78,7 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any, Protocol
 
-from swarm.actors.base import Actor, Mailbox, MailboxClosed, MailboxFull, Overflow
+from swarm.actors.base import Actor, Mailbox, MailboxClosed, MailboxFull, Overflow, leaf_exceptions
 from swarm.actors.radio_config import (
     BeaconSender,
     FailReason,
@@ -391,7 +391,7 @@ class RadioActor(Actor[BeaconControl]):
         finally:
             self._stopping = True
             self._fail_queued(FailReason.STOPPED)
-            self._started.clear()
+            self._mark_started(False)
             await self.on_stop()
 
     # -------------------------------------------------------------- sessions
@@ -431,7 +431,7 @@ class RadioActor(Actor[BeaconControl]):
                 await self._configure()
                 self._connected = self._connected_this_time = True
                 self.stats.connects += 1
-                self._started.set()
+                self._mark_started()
                 tasks.append(tg.create_task(self._beacon_loop(), name=f"{self.name}:beacon"))
                 tasks.append(tg.create_task(self._control_loop(), name=f"{self.name}:control"))
                 await self._stop_requested.wait()
@@ -757,16 +757,7 @@ def _now() -> float:
 
 def _link_error(group: BaseExceptionGroup[BaseException]) -> LinkError | None:
     """The first LinkError if every leaf of ``group`` is one; else None."""
-    leaves: list[BaseException] = []
-
-    def walk(g: BaseExceptionGroup[BaseException]) -> None:
-        for exc in g.exceptions:
-            if isinstance(exc, BaseExceptionGroup):
-                walk(exc)
-            else:
-                leaves.append(exc)
-
-    walk(group)
+    leaves = leaf_exceptions(group)
     if leaves and all(isinstance(exc, LinkError) for exc in leaves):
         first = leaves[0]
         assert isinstance(first, LinkError)

@@ -24,6 +24,7 @@ import sys
 from dataclasses import dataclass
 from typing import Any, TextIO
 
+from swarm.actors.base import leaf_exceptions
 from swarm.actors.radio import RadioActor
 from swarm.actors.radio_config import DEFAULT_BEACON_PERIOD_S, RadioConfig
 from swarm.actors.sampler import RssiSampler
@@ -222,17 +223,7 @@ def _rows(radio: RadioActor, counts: dict[int, int], dt_s: float) -> list[Row]:
 
 def _single_swarm_error(group: BaseExceptionGroup[BaseException]) -> BaseException:
     """The SwarmError a task group failed with, so the CLI prints it on one line."""
-    leaves: list[BaseException] = []
-
-    def walk(g: BaseExceptionGroup[BaseException]) -> None:
-        for exc in g.exceptions:
-            if isinstance(exc, BaseExceptionGroup):
-                walk(exc)
-            else:
-                leaves.append(exc)
-
-    walk(group)
-    for exc in leaves:
+    for exc in leaf_exceptions(group):
         if isinstance(exc, SwarmError):
             return exc
     return group
