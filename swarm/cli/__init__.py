@@ -3,13 +3,15 @@
 Each subcommand lives in its own module under :mod:`swarm.cli` and exposes
 ``register(subparsers)``, which adds its parser and sets ``func`` to a function
 ``(args) -> int`` (the exit status). A :class:`swarm.errors.SwarmError` raised by a
-command is a user-facing error: it is printed on one line, without a traceback,
-and the exit status is 2. Anything else is a bug and keeps its traceback.
+command (also from inside an asyncio task group) is a user-facing error: it is
+printed on one line, without a traceback, and the exit status is 2. Anything else
+is a bug and keeps its traceback.
 """
 
 from __future__ import annotations
 
 import argparse
+import asyncio
 import importlib
 import sys
 from collections.abc import Sequence
@@ -69,7 +71,23 @@ def main(argv: Sequence[str] | None = None) -> int:
     except SwarmError as exc:
         print(f"swarm {args.command}: error: {exc}", file=sys.stderr)
         return 2
+    except BaseExceptionGroup as group:
+        error = _user_error(group)
+        if error is None:
+            raise
+        print(f"swarm {args.command}: error: {error}", file=sys.stderr)
+        return 2
     except KeyboardInterrupt:
         print(f"swarm {args.command}: interrupted", file=sys.stderr)
         return 130
     return status
+
+
+def _user_error(group: BaseExceptionGroup[BaseException]) -> SwarmError | None:
+    """The SwarmError a task group failed with, if that is all it failed with."""
+    from swarm.actors.base import leaf_exceptions
+
+    leaves = leaf_exceptions(group)
+    errors = [exc for exc in leaves if isinstance(exc, SwarmError)]
+    others = [exc for exc in leaves if not isinstance(exc, SwarmError | asyncio.CancelledError)]
+    return errors[0] if errors and not others else None

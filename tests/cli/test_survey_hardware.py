@@ -1,0 +1,76 @@
+"""``survey --port``: the hardware path, run against emulated modules on ptys.
+
+The operator is played by stdin: one Enter per stop. The modules of ``radio emulate`` do
+not move, so this checks the flow (prompts, radios configured over real serial ports,
+windows, files), not the RSSI-distance relation.
+"""
+
+from __future__ import annotations
+
+import csv
+import subprocess
+import sys
+from collections.abc import Iterator
+from pathlib import Path
+
+import pytest
+
+
+@pytest.fixture
+def ptys() -> Iterator[tuple[str, str]]:
+    process = subprocess.Popen(
+        [sys.executable, "-m", "swarm", "radio", "emulate", "--bots", "2", "--spacing-m", "1"],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+    try:
+        assert process.stdout is not None
+        urls = [process.stdout.readline().split()[2] for _ in range(2)]
+        yield urls[0], urls[1]
+    finally:
+        process.kill()
+        process.communicate(timeout=5)
+
+
+def test_survey_on_serial_ports_prompts_the_operator_and_writes_the_files(
+    ptys: tuple[str, str], tmp_path: Path
+) -> None:
+    rx_url, tx_url = ptys
+    stops = 4  # 0.2 and 0.4 m, approaching then going away
+    proc = subprocess.run(
+        [
+            sys.executable, "-m", "swarm", "survey",
+            "--port", rx_url, "--tx-port", tx_url,
+            "--from", "0.2", "--to", "0.4", "--step", "0.2", "--samples", "5",
+            "--out", str(tmp_path),
+        ],
+        input="\n" * stops,
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )  # fmt: skip
+    assert proc.returncode == 0, proc.stderr
+    assert proc.stdout.count("press Enter") == stops
+    rows = list(csv.DictReader((tmp_path / "survey.csv").open()))
+    assert [(r["distance_m"], r["direction"]) for r in rows] == [
+        ("0.400", "approach"),
+        ("0.200", "approach"),
+        ("0.200", "away"),
+        ("0.400", "away"),
+    ]
+    assert all(-92 <= int(r["max"]) <= -20 for r in rows)
+    readings = list(csv.DictReader((tmp_path / "readings.csv").open()))
+    assert len(readings) == stops * 5
+
+
+def test_survey_with_an_unplugged_port_is_a_clear_error(tmp_path: Path) -> None:
+    proc = subprocess.run(
+        [sys.executable, "-m", "swarm", "survey", "--port", "serial:///dev/ttyNOPE0"],
+        capture_output=True,
+        text=True,
+        timeout=60,
+    )
+    assert proc.returncode == 2
+    assert "Traceback" not in proc.stderr
+    assert "/dev/ttyNOPE0" in proc.stderr
