@@ -7,6 +7,7 @@ import asyncio
 
 from swarm.actors import vtime
 from swarm.actors.base import Supervisor
+from swarm.actors.beacon_control import BeaconController
 from swarm.actors.protocol import ProtocolActor
 from swarm.actors.radio import RadioActor
 from swarm.actors.radio_config import RadioConfig
@@ -94,3 +95,47 @@ def test_a_circle_with_authentication_completes() -> None:
     assert [len(d) for d in delivered] == [1, 1, 1]
     assert checker.violations == []
     assert heard >= 4  # beacons crossed the air too, authenticated
+
+
+def test_transmit_start_and_stop_switch_the_peers_beacons() -> None:
+    async def main() -> tuple[int, int, int]:
+        sim = _world(2)
+        sampler = RssiSampler()
+        radios = [
+            RadioActor(
+                RadioConfig(address=i + 1),
+                port_opener(sim.url(name), sim.resolve),
+                sampler=sampler if i == 0 else None,
+                epoch=3,
+            )
+            for i, name in enumerate(sim.names)
+        ]
+        protocols = [ProtocolActor(Endpoint(i + 1, 3), r) for i, r in enumerate(radios)]
+        controller = BeaconController(protocols[1].subscribe(), radios[1])
+        supervisor = Supervisor()
+        for radio, protocol in zip(radios, protocols, strict=True):
+            supervisor.add(radio)
+            supervisor.add(protocol, after=[radio.name])
+        supervisor.add(controller, after=[protocols[1].name])
+        world = asyncio.create_task(sim.run())
+        run = asyncio.create_task(supervisor.run())
+        await controller.wait_started()
+        await asyncio.sleep(1.0)
+        silent = len(sampler.recent(2))
+        assert isinstance(await protocols[0].command(2, Kind.TRANSMIT_START), Completed)
+        window = await sampler.window(2, 30, timeout_s=5.0)
+        assert isinstance(await protocols[0].command(2, Kind.TRANSMIT_STOP), Completed)
+        await asyncio.sleep(0.5)
+        heard = sampler.senders()[0].received
+        await asyncio.sleep(2.0)
+        after_stop = sampler.senders()[0].received - heard
+        supervisor.stop()
+        await run
+        world.cancel()
+        await asyncio.gather(world, return_exceptions=True)
+        return silent, len(window.readings), after_stop
+
+    silent, got, after_stop = vtime.run(main())
+    assert silent == 0
+    assert got == 30
+    assert after_stop == 0
