@@ -8,24 +8,20 @@ task (bytes -> :class:`~swarm.protocol.xbee.FrameDecoder` -> dispatch), a writer
 (queues -> frames -> the serial budget -> the stream), and, once the module is
 configured, a beacon task and a control task (its inbox: :class:`BeaconControl`).
 
-Configuration (in order; each response's status is checked): ``AP`` is read and set
-to the port's API mode if it differs, then ``MY`` (``mac_base + address``, see
-:mod:`swarm.actors.radio_config`), ``CH``, ``ID``, optionally ``PL`` and ``EE``/``KY``,
-then each value is read back and compared (``verify_settings``), then ``VR`` is read
-into :attr:`RadioActor.firmware_version`. The supervisor sees the actor as started
-only once this has succeeded.
+Configuration (``AP``, ``MY``, ``CH``, ``ID``, optionally ``PL`` and ``EE``/``KY``, the
+read-back, then ``VR`` into :attr:`RadioActor.firmware_version`) is the sequence of
+:mod:`swarm.actors.radio_at`, where :meth:`RadioActor.at` queues its requests. The
+supervisor sees the actor as started only once it has succeeded.
 
 Sending: the actor is a :class:`swarm.actors.protocol.Link`. :meth:`RadioActor.send`
 never blocks; it queues the message and every queued message ends in exactly one
-outcome, :class:`Sent` (TX status 0) or :class:`SendFailed` with a :class:`FailReason`
-(``NO_ACK``, ``CCA_FAILURE``, ``PURGED``, an unknown status, no TX status within
-``tx_status_timeout_s``, ``QUEUE_FULL``, ``LINK_DOWN``, ``LINK_LOST``, ``STOPPED``,
-``ENCODE_ERROR``), counted per destination in :attr:`RadioActor.stats` and published to
-every :meth:`RadioActor.subscribe` mailbox. :meth:`RadioActor.transmit` awaits it. The
-writer takes AT frames first, then commands (protocol messages), then the beacon,
-and at most ``max_in_flight`` TX frames await their status at once. Frame ids run
-1..255 round robin (0, "no status", is never used) and skip ids still in use. Writes
-are paced by a token bucket on the loop's clock at ``baud / 10`` bytes/s.
+outcome, :class:`Sent` or :class:`SendFailed` with a :class:`FailReason`, counted per
+destination in :attr:`RadioActor.stats` and published to every
+:meth:`RadioActor.subscribe` mailbox. :meth:`RadioActor.transmit` awaits it. The send
+queue, frame ids, the TX frames in flight and what each outcome promises are those of
+:mod:`swarm.actors.radio_tx`. The writer takes AT frames first, then commands
+(protocol messages), then the beacon. Writes are paced by a token bucket on the loop's
+clock at ``baud / 10`` bytes/s.
 
 Beacons: between :meth:`RadioActor.start_beacons` and :meth:`RadioActor.stop_beacons`
 (the behaviour layer decides; TRANSMIT_START/STOP), one ``Kind.BEACON`` message is
@@ -37,10 +33,10 @@ stay in phase and collide on every beacon. A beacon due while the previous one i
 unwritten is skipped (counted), never queued twice.
 
 Receiving, per frame, in O(1) (a dict on the frame type, no buffer scanning): an RX
-packet's data is decoded with :func:`swarm.protocol.decode` (with the swarm key if one
-is set). Undecodable data is counted (``decode_errors``, ``forged``, ``replayed``),
-never fatal. A message whose 16-bit source is not ``mac_for(msg.src)`` is counted in
-``source_mismatch`` and dropped. Every other message gives the sampler an
+packet's data is decoded by :func:`~swarm.actors.radio_rx.decode_rx` (with the swarm
+key if one is set). Undecodable data is counted (``decode_errors``, ``forged``,
+``replayed``), never fatal. A message whose 16-bit source is not ``mac_for(msg.src)``
+is counted in ``source_mismatch`` and dropped. Every other message gives the sampler an
 :class:`~swarm.actors.sampler.RssiObservation` (sender = ``msg.src``, the frame's RSSI,
 the loop time, the configured channel); beacons then update the per-sender beacon
 counters (:meth:`RadioActor.beacon_senders`), anything else goes to the receiver
@@ -57,11 +53,8 @@ module the first time raises ``LinkError`` out of :meth:`RadioActor.run` at once
 
 Not guaranteed
 --------------
-- ``Sent`` means the module reported success: a MAC ACK for a unicast, only "it went
-  on the air" for a broadcast. ``STATUS_TIMEOUT``, ``LINK_LOST`` and ``STOPPED`` mean
-  "unknown": the frame may have been transmitted.
-- A TX status that comes back after its timeout is counted as unmatched; if its frame
-  id was reused meanwhile (255 frames later) it is credited to the newer frame.
+- ``Sent`` is the module's report, not delivery, and ``STATUS_TIMEOUT``, ``LINK_LOST``
+  and ``STOPPED`` mean "unknown": see :mod:`swarm.actors.radio_tx`.
 - Received messages are dropped while no receiver is set; RSSI is taken only from
   frames that decode (so with a key, only from authenticated senders).
 """
@@ -73,12 +66,11 @@ import contextlib
 import enum
 import logging
 import random
-from collections import deque
 from collections.abc import Callable
-from dataclasses import dataclass
 from typing import Any, Protocol
 
-from swarm.actors.base import Actor, Mailbox, MailboxClosed, MailboxFull, Overflow, leaf_exceptions
+from swarm.actors.base import Actor, Mailbox, MailboxClosed, Overflow, leaf_exceptions
+from swarm.actors.radio_at import AtQueue, configure_module
 from swarm.actors.radio_config import (
     BeaconSender,
     FailReason,
@@ -88,30 +80,21 @@ from swarm.actors.radio_config import (
     RadioStats,
     SendFailed,
     Sent,
-    at_settings,
 )
+from swarm.actors.radio_rx import BeaconTracker, RssiSink, decode_rx
+from swarm.actors.radio_tx import Pending, TxQueue
 from swarm.actors.sampler import RssiObservation
 from swarm.actors.serial_link import TokenBucket
-from swarm.errors import (
-    AuthenticationError,
-    ConfigError,
-    LinkError,
-    LocalProtocolError,
-    ProtocolError,
-    ReplayError,
-)
-from swarm.protocol.codec import SwarmKey, decode, encode
+from swarm.errors import ConfigError, LinkError, LocalProtocolError
+from swarm.protocol.codec import SwarmKey
 from swarm.protocol.message import BROADCAST, MAX_SEQ, Kind, Message
 from swarm.protocol.xbee import (
     AtCommand,
     AtResponse,
-    AtStatusCode,
     Frame,
     FrameDecoder,
     RxPacket16,
-    TxRequest16,
     TxStatus,
-    TxStatusCode,
     encode_frame,
 )
 from swarm.transport import ByteStream, PortSpec
@@ -148,55 +131,11 @@ class Opener(Protocol):
     async def open(self) -> ByteStream: ...
 
 
-_STATUS_REASONS: dict[int, FailReason] = {
-    TxStatusCode.NO_ACK: FailReason.NO_ACK,
-    TxStatusCode.CCA_FAILURE: FailReason.CCA_FAILURE,
-    TxStatusCode.PURGED: FailReason.PURGED,
-}
-
-
-class RssiSink(Protocol):
-    """Where RSSI observations go (:class:`swarm.actors.sampler.RssiSampler`)."""
-
-    def offer(self, obs: RssiObservation) -> None: ...
-
-
 class BeaconControl(enum.Enum):
     """Inbox items of the radio actor."""
 
     START = "start"
     STOP = "stop"
-
-
-@dataclass(slots=True)
-class _Pending:
-    message: Message
-    future: asyncio.Future[Outcome] | None = None
-    beacon: bool = False
-
-
-@dataclass(slots=True)
-class _InFlight:
-    pending: _Pending
-    dest: int
-    timer: asyncio.TimerHandle
-
-
-@dataclass(slots=True)
-class _AtRequest:
-    command: str
-    parameter: bytes
-    future: asyncio.Future[AtResponse]
-    frame_id: int = 0
-
-
-@dataclass(slots=True)
-class _BeaconTrack:
-    epoch: int
-    last_seq: int
-    received: int = 1
-    lost: int = 0
-    out_of_order: int = 0
 
 
 class RadioActor(Actor[BeaconControl]):
@@ -235,18 +174,14 @@ class RadioActor(Actor[BeaconControl]):
         self._budget = config.budget_bytes_per_s(spec.baud)
         self._idle_s = max(0.01, 2 * _MAX_FRAME_BYTES * 10 / spec.baud)
         self._receiver: Callable[[Message], None] | None = None
-        self._subscribers: list[Mailbox[Outcome]] = []
-        self._commands: deque[_Pending] = deque()
-        self._at_queue: deque[_AtRequest] = deque()
-        self._in_flight: dict[int, _InFlight] = {}
-        self._at_waiting: dict[int, _AtRequest] = {}
-        self._next_id = 1
         self._beacon_seq = 0
         self._beacon_due = False
         self._beaconing = False
         self._beacon_changed = asyncio.Event()
-        self._tracks: dict[int, _BeaconTrack] = {}
+        self._beacons = BeaconTracker()
         self._wake = asyncio.Event()
+        self._at = AtQueue(self._wake)
+        self._tx = TxQueue(config, self.stats, self._wake, self._escaped, self._at.in_use)
         self._stop_requested = asyncio.Event()
         self._session_active = False
         self._connected = False
@@ -255,7 +190,7 @@ class RadioActor(Actor[BeaconControl]):
         self._connected_this_time = False
         self._handlers: dict[type[Any], Callable[[Any], None]] = {
             RxPacket16: self._on_rx,
-            TxStatus: self._on_tx_status,
+            TxStatus: self._tx.on_tx_status,
             AtResponse: self._on_at_response,
         }
 
@@ -284,7 +219,7 @@ class RadioActor(Actor[BeaconControl]):
             raise LocalProtocolError(
                 f"radio {self.config.address} cannot send a message from {message.src}"
             )
-        self._enqueue(_Pending(message))
+        self._tx.enqueue(Pending(message), self._connected, self._stopping)
 
     async def transmit(self, message: Message) -> Outcome:
         """Queue ``message`` and wait for its outcome."""
@@ -293,7 +228,7 @@ class RadioActor(Actor[BeaconControl]):
                 f"radio {self.config.address} cannot send a message from {message.src}"
             )
         future: asyncio.Future[Outcome] = asyncio.get_running_loop().create_future()
-        self._enqueue(_Pending(message, future))
+        self._tx.enqueue(Pending(message, future), self._connected, self._stopping)
         return await future
 
     def subscribe(
@@ -301,7 +236,7 @@ class RadioActor(Actor[BeaconControl]):
     ) -> Mailbox[Outcome]:
         """A mailbox that receives the outcome of every sent message (not beacons)."""
         box: Mailbox[Outcome] = Mailbox(maxsize, policy, name=f"{self.name}:outcomes")
-        self._subscribers.append(box)
+        self._tx.subscribe(box)
         return box
 
     def start_beacons(self) -> None:
@@ -313,10 +248,7 @@ class RadioActor(Actor[BeaconControl]):
 
     def beacon_senders(self) -> dict[int, BeaconSender]:
         """Per sender heard: its epoch, last counter, beacons received and lost."""
-        return {
-            s: BeaconSender(s, t.epoch, t.last_seq, t.received, t.lost, t.out_of_order)
-            for s, t in self._tracks.items()
-        }
+        return self._beacons.senders()
 
     def frame_errors(self) -> int:
         """Frame-decoder errors (checksum, length, ...) over every session so far."""
@@ -335,24 +267,7 @@ class RadioActor(Actor[BeaconControl]):
             raise LinkError(f"{self.port}: AT {command}: radio is not connected")
         encode_frame(AtCommand(1, command, parameter))  # refuse a bad command now
         timeout = self.config.at_timeout_s if timeout_s is None else timeout_s
-        future: asyncio.Future[AtResponse] = asyncio.get_running_loop().create_future()
-        request = _AtRequest(command, parameter, future)
-        self._at_queue.append(request)
-        self._wake.set()
-        try:
-            response = await asyncio.wait_for(future, timeout)
-        except TimeoutError:
-            raise LinkError(
-                f"{self.port}: AT {command} got no response within {timeout:g} s"
-            ) from None
-        finally:
-            self._forget_at(request)
-        if response.status != AtStatusCode.OK:
-            status = response.status
-            name = status.name if isinstance(status, AtStatusCode) else f"status {status}"
-            value = f"={parameter.hex()}" if parameter else " (query)"
-            raise LinkError(f"{self.port}: AT {command}{value} refused by the module: {name}")
-        return response.value
+        return await self._at.call(self.port, command, parameter, timeout)
 
     # -------------------------------------------------------------- lifecycle
 
@@ -390,7 +305,7 @@ class RadioActor(Actor[BeaconControl]):
                 await self._sleep_unless_stopped(delay)
         finally:
             self._stopping = True
-            self._fail_queued(FailReason.STOPPED)
+            self._tx.fail_queued(FailReason.STOPPED)
             self._mark_started(False)
             await self.on_stop()
 
@@ -428,7 +343,7 @@ class RadioActor(Actor[BeaconControl]):
                 tg.create_task(self._write_loop(stream, bucket), name=f"{self.name}:write"),
             ]
             try:
-                await self._configure()
+                await configure_module(self, self.config, self._api_mode)
                 self._connected = self._connected_this_time = True
                 self.stats.connects += 1
                 self._mark_started()
@@ -439,27 +354,6 @@ class RadioActor(Actor[BeaconControl]):
                 for task in tasks:
                     task.cancel()
 
-    async def _configure(self) -> None:
-        mode = await self.at("AP")
-        if int.from_bytes(mode, "big") != self._api_mode:
-            await self.at("AP", bytes((self._api_mode,)))
-        settings = at_settings(self.config)
-        for setting in settings:
-            await self.at(setting.command, setting.value)
-        if self.config.verify_settings:
-            for setting in settings:
-                if not setting.verify:
-                    continue
-                got = await self.at(setting.command)
-                if int.from_bytes(got, "big") != int.from_bytes(setting.value, "big"):
-                    raise LinkError(
-                        f"{self.port}: AT {setting.command} reads back {got.hex() or 'empty'}"
-                        f" after being set to {setting.value.hex()}"
-                    )
-        self.firmware_version = int.from_bytes(await self.at("VR"), "big")
-        if self.config.write_to_flash:
-            await self.at("WR")
-
     def _end_session(self, error: LinkError | None) -> None:
         self._session_active = False
         if self._connected and error is not None:
@@ -468,20 +362,10 @@ class RadioActor(Actor[BeaconControl]):
         self.stats.frame_errors_closed += self._decoder.errors
         self._decoder = FrameDecoder(self._escaped)
         self._beacon_due = False
-        lost = FailReason.STOPPED if error is None else FailReason.LINK_LOST
-        for frame_id in list(self._in_flight):
-            entry = self._in_flight.pop(frame_id)
-            entry.timer.cancel()
-            self._finish(entry.pending, entry.dest, SendFailed(entry.pending.message, lost, _now()))
-        self._fail_queued(FailReason.STOPPED if error is None else FailReason.LINK_DOWN)
+        self._tx.fail_in_flight(FailReason.STOPPED if error is None else FailReason.LINK_LOST)
+        self._tx.fail_queued(FailReason.STOPPED if error is None else FailReason.LINK_DOWN)
         reason = "radio stopped" if error is None else f"link lost: {error}"
-        for request in [*self._at_queue, *self._at_waiting.values()]:
-            if not request.future.done():
-                request.future.set_exception(
-                    LinkError(f"{self.port}: AT {request.command}: {reason}")
-                )
-        self._at_queue.clear()
-        self._at_waiting.clear()
+        self._at.fail_all(self.port, reason)
 
     async def _sleep_unless_stopped(self, delay: float) -> None:
         with contextlib.suppress(TimeoutError):
@@ -570,104 +454,21 @@ class RadioActor(Actor[BeaconControl]):
 
     # ---------------------------------------------------------------- writing
 
-    def _enqueue(self, pending: _Pending) -> None:
-        if not self._connected:
-            reason = FailReason.STOPPED if self._stopping else FailReason.LINK_DOWN
-            self._finish(pending, pending.message.dst, SendFailed(pending.message, reason, _now()))
-        elif len(self._commands) >= self.config.send_queue_size:
-            self._finish(
-                pending,
-                pending.message.dst,
-                SendFailed(pending.message, FailReason.QUEUE_FULL, _now()),
-            )
-        else:
-            self._commands.append(pending)
-            self._wake.set()
-
     def _pick(self) -> bytes | None:
         """The next frame to write, already registered as in flight; None if none."""
-        if self._at_queue:
-            request = self._at_queue.popleft()
-            request.frame_id = self._allocate_id()
-            self._at_waiting[request.frame_id] = request
+        command = self._at.next_command(self._tx.allocate_id)
+        if command is not None:
             self.stats.at_commands += 1
-            command = AtCommand(request.frame_id, request.command, request.parameter)
             return encode_frame(command, self._escaped)
-        while len(self._in_flight) < self.config.max_in_flight:
-            if self._commands:
-                pending = self._commands.popleft()
-            elif self._beacon_due and self._connected:
-                self._beacon_due = False
-                self._beacon_seq = self._beacon_seq + 1 if self._beacon_seq < MAX_SEQ else 0
-                beacon = Message(
-                    Kind.BEACON, self.config.address, BROADCAST, self._beacon_seq, self.epoch
-                )
-                pending = _Pending(beacon, beacon=True)
-            else:
-                return None
-            frame = self._frame_for(pending)
-            if frame is not None:
-                return frame
-        return None
+        return self._tx.next_frame(self.key, self._take_beacon)
 
-    def _frame_for(self, pending: _Pending) -> bytes | None:
-        message = pending.message
-        dest = self.config.mac_for(message.dst)
-        try:
-            data = encode(message, self.key)
-            frame_id = self._allocate_id()
-            frame = encode_frame(TxRequest16(frame_id, dest, 0, data), self._escaped)
-        except LocalProtocolError as exc:
-            failed = SendFailed(message, FailReason.ENCODE_ERROR, _now(), str(exc))
-            self._finish(pending, message.dst, failed)
+    def _take_beacon(self) -> Message | None:
+        """The beacon to write now, if one is due; it takes the next counter value."""
+        if not (self._beacon_due and self._connected):
             return None
-        loop = asyncio.get_running_loop()
-        timer = loop.call_later(self.config.tx_status_timeout_s, self._status_timeout, frame_id)
-        self._in_flight[frame_id] = _InFlight(pending, message.dst, timer)
-        self.stats.link(message.dst).written += 1
-        if pending.beacon:
-            self.stats.beacons_sent += 1
-        return frame
-
-    def _allocate_id(self) -> int:
-        for _ in range(255):
-            frame_id = self._next_id
-            self._next_id = frame_id % 255 + 1
-            if frame_id not in self._in_flight and frame_id not in self._at_waiting:
-                return frame_id
-        raise LocalProtocolError("all 255 XBee frame ids are in use")  # max_in_flight <= 128
-
-    def _status_timeout(self, frame_id: int) -> None:
-        entry = self._in_flight.pop(frame_id, None)
-        if entry is not None:
-            failed = SendFailed(entry.pending.message, FailReason.STATUS_TIMEOUT, _now())
-            self._finish(entry.pending, entry.dest, failed)
-            self._wake.set()
-
-    def _finish(self, pending: _Pending, dest: int, outcome: Outcome) -> None:
-        self.stats.link(dest).record(outcome)
-        if pending.beacon:
-            return
-        if pending.future is not None and not pending.future.done():
-            pending.future.set_result(outcome)
-        for box in list(self._subscribers):
-            try:
-                box.put_nowait(outcome)
-            except MailboxFull:
-                pass  # a REJECT subscriber loses the new outcome (its choice)
-            except MailboxClosed:
-                self._subscribers.remove(box)
-
-    def _fail_queued(self, reason: FailReason) -> None:
-        while self._commands:
-            pending = self._commands.popleft()
-            self._finish(pending, pending.message.dst, SendFailed(pending.message, reason, _now()))
-
-    def _forget_at(self, request: _AtRequest) -> None:
-        if request in self._at_queue:
-            self._at_queue.remove(request)
-        if self._at_waiting.get(request.frame_id) is request:
-            del self._at_waiting[request.frame_id]
+        self._beacon_due = False
+        self._beacon_seq = self._beacon_seq + 1 if self._beacon_seq < MAX_SEQ else 0
+        return Message(Kind.BEACON, self.config.address, BROADCAST, self._beacon_seq, self.epoch)
 
     # -------------------------------------------------------------- receiving
 
@@ -683,20 +484,8 @@ class RadioActor(Actor[BeaconControl]):
 
     def _on_rx(self, frame: RxPacket16) -> None:
         stats = self.stats
-        stats.rx_packets += 1
-        try:
-            message = decode(frame.data, self.key)
-        except ReplayError:
-            stats.replayed += 1
-            return
-        except AuthenticationError:
-            stats.forged += 1
-            return
-        except ProtocolError:
-            stats.decode_errors += 1
-            return
-        if frame.source != self.config.mac_for(message.src):
-            stats.source_mismatch += 1
+        message = decode_rx(frame, self.key, self.config, stats)
+        if message is None:
             return
         now = asyncio.get_running_loop().time()
         if self.sampler is not None:
@@ -705,54 +494,16 @@ class RadioActor(Actor[BeaconControl]):
             )
         if message.kind is Kind.BEACON:
             stats.beacons_received += 1
-            self._track_beacon(message)
+            self._beacons.track(message)
         elif self._receiver is not None:
             stats.delivered += 1
             self._receiver(message)
         else:
             stats.no_receiver += 1
 
-    def _track_beacon(self, message: Message) -> None:
-        track = self._tracks.get(message.src)
-        if track is None or track.epoch != message.epoch:
-            self._tracks[message.src] = _BeaconTrack(message.epoch, message.seq)
-            return
-        track.received += 1
-        if message.seq > track.last_seq:
-            track.lost += message.seq - track.last_seq - 1
-            track.last_seq = message.seq
-        else:
-            track.out_of_order += 1
-
-    def _on_tx_status(self, frame: TxStatus) -> None:
-        entry = self._in_flight.pop(frame.frame_id, None)
-        if entry is None:
-            self.stats.unmatched_status += 1
-            return
-        entry.timer.cancel()
-        message = entry.pending.message
-        now = asyncio.get_running_loop().time()
-        outcome: Outcome
-        if frame.status == TxStatusCode.SUCCESS:
-            outcome = Sent(message, frame.frame_id, now)
-        else:
-            reason = _STATUS_REASONS.get(frame.status, FailReason.UNKNOWN_STATUS)
-            outcome = SendFailed(message, reason, now, f"TX status {frame.status}")
-        self._finish(entry.pending, entry.dest, outcome)
-        self._wake.set()
-
     def _on_at_response(self, frame: AtResponse) -> None:
-        request = self._at_waiting.get(frame.frame_id)
-        if request is None or request.command != frame.command:
+        if not self._at.on_response(frame):
             self.stats.unmatched_status += 1
-            return
-        del self._at_waiting[frame.frame_id]
-        if not request.future.done():
-            request.future.set_result(frame)
-
-
-def _now() -> float:
-    return asyncio.get_running_loop().time()
 
 
 def _link_error(group: BaseExceptionGroup[BaseException]) -> LinkError | None:
