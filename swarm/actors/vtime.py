@@ -18,7 +18,10 @@ Guaranteed:
   inputs, runs the same callbacks in the same order at the same virtual times.
 - Real file descriptors (sockets, a pty) may be registered and work. When the loop
   would sleep, they are polled with timeout 0 first; ready I/O is served before time
-  moves.
+  moves. While none is registered (only the loop's own self-pipe), the loop makes no
+  system call per cycle: it polls only when it must block (no timer), when another
+  thread has handed it work (``call_soon_threadsafe``; time then does not move in
+  that cycle), and once every 64 cycles (signals, a stray wake-up byte).
 
 Not guaranteed:
 
@@ -47,7 +50,8 @@ the soak tool and the simulator, not only for tests, with no heuristics that dep
 on real time. A ~100-line subclass using only public asyncio API (a custom selector
 passed to ``SelectorEventLoop``) is smaller than the dependency and easier to reason
 about, so swarm uses its own. It relies on one private detail of CPython's loop: the
-``_clock_resolution`` attribute, which it turns into a property (see the class).
+``_clock_resolution`` attribute, which it turns into a property (see the class). It
+also overrides the public ``call_soon_threadsafe``, to notice other threads' work.
 """
 
 from __future__ import annotations
@@ -55,40 +59,66 @@ from __future__ import annotations
 import asyncio
 import math
 import selectors
-from collections.abc import Coroutine, Mapping
-from typing import Any, TypeVar
+from collections.abc import Callable, Coroutine, Mapping
+from contextvars import Context
+from typing import Any, TypeVar, TypeVarTuple
 
 __all__ = ["VirtualTimeLoop", "is_virtual", "new_event_loop", "now", "run"]
 
 T = TypeVar("T")
+_Ts = TypeVarTuple("_Ts")
 
 
 class _Clock:
     """The virtual clock shared by a loop and its selector."""
 
-    __slots__ = ("now",)
+    __slots__ = ("floor", "now", "resolution", "woken")
 
     def __init__(self, start_time: float) -> None:
         self.now = float(start_time)
+        self.floor = 1e-9
+        self.resolution = self.floor
+        self.woken = False
+        """Set when another thread may have handed the loop work (``call_soon_threadsafe``)."""
+        self.advance(0.0)
+
+    def advance(self, dt: float) -> None:
+        self.now += dt
+        # asyncio runs a timer once ``when < time() + _clock_resolution``. A real clock
+        # moves on, but ours stands still between jumps: far from zero (a Unix-time
+        # start) adding 1 ns no longer changes the float, and a timer due exactly now
+        # would never run. So the resolution is at least two ulps of the current time.
+        self.resolution = max(self.floor, 2 * math.ulp(self.now))
 
 
 class _VirtualSelector(selectors.BaseSelector):
     """A selector that turns "sleep for timeout" into "advance the clock by timeout".
 
-    Registration is delegated to a real selector, so real fds keep working.
+    Registration is delegated to a real selector, so real fds keep working. While the
+    loop's self-pipe is the only registered fd, the real selector is not asked at all
+    (no system call per loop cycle), except to block when there is no timer, when
+    another thread has woken the loop, and once every ``_POLL_EVERY`` calls.
     """
+
+    _POLL_EVERY = 64
 
     def __init__(self, clock: _Clock, io_wait_s: float) -> None:
         self._real = selectors.DefaultSelector()
         self._clock = clock
         self._io_wait_s = io_wait_s
         self._self_pipe_keys = 1  # the loop registers its self-pipe first
+        self._fds = 0
+        self._calls = 0
 
     def register(self, fileobj: Any, events: int, data: Any = None) -> selectors.SelectorKey:
-        return self._real.register(fileobj, events, data)
+        key = self._real.register(fileobj, events, data)
+        self._fds += 1
+        return key
 
     def unregister(self, fileobj: Any) -> selectors.SelectorKey:
-        return self._real.unregister(fileobj)
+        key = self._real.unregister(fileobj)
+        self._fds -= 1
+        return key
 
     def modify(self, fileobj: Any, events: int, data: Any = None) -> selectors.SelectorKey:
         return self._real.modify(fileobj, events, data)
@@ -103,14 +133,21 @@ class _VirtualSelector(selectors.BaseSelector):
         if timeout is None:
             # No timer at all: only I/O or another thread can wake us. Block for real.
             return self._real.select(None)
+        clock = self._clock
+        self._calls += 1
+        if self._fds <= self._self_pipe_keys and not clock.woken and self._calls % self._POLL_EVERY:
+            if timeout > 0:
+                clock.advance(timeout)
+            return []
+        woken, clock.woken = clock.woken, False
         ready = self._real.select(0)
-        if ready or timeout <= 0:
+        if ready or timeout <= 0 or woken:  # (a thread's work is run before time moves)
             return ready
-        if self._io_wait_s > 0 and len(self._real.get_map()) > self._self_pipe_keys:
+        if self._io_wait_s > 0 and self._fds > self._self_pipe_keys:
             ready = self._real.select(min(timeout, self._io_wait_s))
             if ready:
                 return ready
-        self._clock.now += timeout
+        clock.advance(timeout)
         return []
 
 
@@ -119,23 +156,29 @@ class VirtualTimeLoop(asyncio.SelectorEventLoop):
 
     def __init__(self, *, start_time: float = 0.0, io_wait_s: float = 0.0) -> None:
         self._vclock = _Clock(start_time)
-        self._base_resolution = 1e-9
         super().__init__(selector=_VirtualSelector(self._vclock, io_wait_s))
 
     def time(self) -> float:
         return self._vclock.now
 
-    # asyncio runs a timer once ``when < time() + _clock_resolution``. A real clock
-    # moves on, but ours stands still between jumps: far from zero (a Unix-time
-    # start) adding 1 ns no longer changes the float, and a timer due exactly now
-    # would never run. So the resolution is at least two ulps of the current time.
+    def call_soon_threadsafe(
+        self,
+        callback: Callable[[*_Ts], object],
+        *args: *_Ts,
+        context: Context | None = None,
+    ) -> asyncio.Handle:
+        self._vclock.woken = True  # before the handle is queued: select then polls
+        return super().call_soon_threadsafe(callback, *args, context=context)
+
+    # See _Clock.advance. CPython's loop reads this private attribute once per cycle.
     @property
     def _clock_resolution(self) -> float:
-        return max(self._base_resolution, 2 * math.ulp(self._vclock.now))
+        return self._vclock.resolution
 
     @_clock_resolution.setter
     def _clock_resolution(self, value: float) -> None:
-        self._base_resolution = value
+        self._vclock.floor = value
+        self._vclock.advance(0.0)
 
 
 def new_event_loop(*, start_time: float = 0.0, io_wait_s: float = 0.0) -> VirtualTimeLoop:

@@ -149,7 +149,7 @@ class Reception:
 def packet_error_rate(power_dbm: npt.ArrayLike, params: ChannelParams) -> FloatArray:
     """Probability that a packet received at ``power_dbm`` is lost (1 below sensitivity)."""
     p = np.asarray(power_dbm, dtype=np.float64)
-    z = np.clip((p - params.per_midpoint_dbm) / params.per_width_db, -60.0, 60.0)
+    z = np.minimum(np.maximum((p - params.per_midpoint_dbm) / params.per_width_db, -60.0), 60.0)
     per = 1.0 / (1.0 + np.exp(z))
     return np.asarray(np.where(p < params.sensitivity_dbm, 1.0, per), dtype=np.float64)
 
@@ -159,7 +159,7 @@ def reported_rssi_dbm(power_dbm: npt.ArrayLike, params: ChannelParams) -> IntArr
     p = np.asarray(power_dbm, dtype=np.float64)
     knee = params.saturation_knee_dbm
     compressed = np.where(p > knee, knee + params.saturation_slope * (p - knee), p)
-    clipped = np.clip(compressed, params.sensitivity_dbm, params.rssi_ceiling_dbm)
+    clipped = np.minimum(np.maximum(compressed, params.sensitivity_dbm), params.rssi_ceiling_dbm)
     return np.floor(clipped + 0.5).astype(np.int64)
 
 
@@ -167,12 +167,13 @@ def reported_rssi_dbm(power_dbm: npt.ArrayLike, params: ChannelParams) -> IntArr
 class _StaticLinks:
     """The static part of one transmitter's links, for the geometry it was computed at."""
 
-    positions_m: FloatArray
-    headings_rad: FloatArray
+    geometry: bytes  # the positions and headings it holds for (their bytes)
     receivers: npt.NDArray[np.intp]
+    pairs: npt.NDArray[np.intp]  # the links' temporal-scatter state index
     large_dbm: FloatArray  # at 0 dBm TX
     gain: npt.NDArray[np.complex128]  # static small-scale gain h
     sqrt_share: FloatArray  # √β, the scattered wave's amplitude share
+    static_part: npt.NDArray[np.complex128]  # √(1−β)·h
 
 
 def _child(root: np.random.SeedSequence, index: int) -> np.random.SeedSequence:
@@ -316,9 +317,9 @@ class Channel:
         The entry is reused while no bot moves or turns: the static part is a pure
         function of the geometry, so the cache changes no result.
         """
+        geometry = pos.tobytes() + head.tobytes()
         hit = self._cache.get((tx, radio_channel))
-        same = hit is not None and np.array_equal(hit.positions_m, pos)
-        if hit is not None and same and np.array_equal(hit.headings_rad, head):
+        if hit is not None and hit.geometry == geometry:
             return hit
         p = self._p
         rx = np.flatnonzero(np.arange(self._n) != tx)
@@ -331,7 +332,16 @@ class Channel:
             p.scatter_share_median * np.exp(p.scatter_share_sigma_ln * share),
             p.scatter_share_max,
         )
-        entry = _StaticLinks(pos.copy(), head.copy(), rx, large, h, np.sqrt(beta))
+        sqrt_beta = np.sqrt(beta)
+        entry = _StaticLinks(
+            geometry,
+            rx,
+            self._scatter.pair_index(tx, rx),
+            large,
+            h,
+            sqrt_beta,
+            np.sqrt(1.0 - sqrt_beta**2) * h,
+        )
         self._cache[(tx, radio_channel)] = entry
         return entry
 
@@ -357,16 +367,18 @@ class Channel:
         self._check(tx, pos, head, mov)
         p = self._p
         links = self._static_links(tx, pos, head, radio_channel)
-        rx, sqrt_beta = links.receivers, links.sqrt_share
-        z = self._scatter.sample(now_s, tx, rx, radio_channel)
-        amplitude = np.abs(np.sqrt(1.0 - sqrt_beta**2) * links.gain + sqrt_beta * z)
+        rx = links.receivers
+        m = rx.size
+        z = self._scatter.sample(now_s, tx, rx, radio_channel, links.pairs)
+        amplitude = np.abs(links.static_part + links.sqrt_share * z)
         rng = self._rx_rng
-        noise_db = p.measurement_noise_db * rng.standard_normal(rx.size)
-        noise_db += np.where(mov[rx] | mov[tx], p.moving_jitter_db, 0.0) * rng.standard_normal(
-            rx.size
-        )
+        normals = rng.standard_normal(2 * m)  # measurement noise, then motion jitter
+        noise_db = p.measurement_noise_db * normals[:m]
+        if np.count_nonzero(mov):  # (adding still links' zero jitter would change nothing)
+            shaken = mov[rx] | mov[tx]
+            noise_db += np.where(shaken, p.moving_jitter_db, 0.0) * normals[m:]
         power = tx_power_dbm + links.large_dbm + 20.0 * np.log10(amplitude + 1e-12) + noise_db
-        ok = rng.random(rx.size) >= packet_error_rate(power, p)
+        ok = rng.random(m) >= packet_error_rate(power, p)
         rssi = np.zeros(self._n, dtype=np.int64)
         delivered = np.zeros(self._n, dtype=np.bool_)
         power_all = np.full(self._n, np.nan)

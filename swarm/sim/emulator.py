@@ -21,7 +21,9 @@ or a pty via :mod:`swarm.sim.pty_host`); its radio side is a node of a shared
   the RSSI byte as −dBm) wait in a bounded output buffer (``serial_buffer_bytes`` of
   unescaped frame bytes, a frame at a time) and leave at the baud rate. A frame that
   does not fit is dropped and counted, so a module that hears more than its serial
-  line carries loses frames as a real one does.
+  line carries loses frames as a real one does. (On a :mod:`swarm.sim.pipe` the line
+  is driven by one loop timer per frame instead of a task; the bytes and their times
+  are the same, which a test checks.)
 
 AT commands (API frame 0x08; frame id 0 means "no response"), values big-endian at the
 register's width (``MY`` and ``ID`` 2 bytes, ``VR`` 2, the others 1):
@@ -67,6 +69,7 @@ import asyncio
 from collections import deque
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass, fields, replace
+from typing import NamedTuple
 
 from swarm.errors import ConfigError, LinkError
 from swarm.protocol.xbee import (
@@ -193,11 +196,30 @@ class EmulatorStats:
     serial_out_dropped_bytes: int
 
 
-@dataclass(frozen=True, slots=True)
-class _Out:
+class _Out(NamedTuple):
     data: bytes
     cost: int
     after: Callable[[], None] | None
+
+
+class _Line:
+    """The serial-out line of a module on a pipe, while :meth:`XBeeEmulator.run` runs."""
+
+    __slots__ = ("busy", "failed", "group", "loop", "timer")
+
+    def __init__(self, loop: asyncio.AbstractEventLoop, group: asyncio.TaskGroup) -> None:
+        self.loop = loop
+        self.group = group
+        self.busy = False
+        """A frame is on the line (its timer runs, or a task writes its rest)."""
+        self.timer: asyncio.TimerHandle | None = None
+        self.failed: asyncio.Future[None] = loop.create_future()
+
+    def stop(self) -> None:
+        if self.timer is not None:
+            self.timer.cancel()
+        if not self.failed.done():
+            self.failed.cancel()
 
 
 @dataclass(frozen=True, slots=True)
@@ -230,6 +252,7 @@ class XBeeEmulator:
         self._defaults = config or ModuleConfig()
         self._cfg = self._saved = self._defaults
         self._settings = self._cfg.radio_settings
+        self._filters_duplicates = self._settings.mac_mode.filters_duplicates
         self._buffer_bytes = serial_buffer_bytes
         self._escaped = self._cfg.api_mode == 2
         self._decoder = FrameDecoder(self._escaped)
@@ -241,6 +264,9 @@ class XBeeEmulator:
         self._out: deque[_Out] = deque()
         self._out_bytes = 0
         self._out_ready = asyncio.Event()
+        # Serial out on a pipe: timer callbacks instead of a task (see _line_next).
+        self._pipe = stream if isinstance(stream, PipeEnd) else None
+        self._line: _Line | None = None
         self._last_rssi_dbm = 0
         self._last_seq: dict[int, int] = {}
         self._old_decode_errors = 0
@@ -283,7 +309,7 @@ class XBeeEmulator:
 
     def hear(self, heard: Heard) -> None:
         """A packet from the air (called by the medium)."""
-        if MacMode(self._cfg.mac_mode).filters_duplicates and not heard.duplicate:
+        if self._filters_duplicates and not heard.duplicate:
             if self._last_seq.get(heard.src_node) == heard.mac_seq:
                 self._n["duplicates_filtered"] += 1
                 return
@@ -301,24 +327,39 @@ class XBeeEmulator:
         try:
             async with asyncio.TaskGroup() as tg:
                 tg.create_task(self._serial_in())
-                tg.create_task(self._serial_out())
+                if self._pipe is None:
+                    tg.create_task(self._serial_out())
+                else:
+                    self._line = _Line(asyncio.get_running_loop(), tg)
+                    tg.create_task(self._line_errors(self._line))
+                    self._line_next()
                 tg.create_task(self._radio())
         except* LinkError:
             self._unplugged = True
         finally:
+            if self._line is not None:
+                self._line.stop()
+                self._line = None
             self._medium.detach(self)
 
     async def _serial_in(self) -> None:
+        """Host bytes, paced slice by slice; frames are dispatched when their last
+        slice has arrived (the task sleeps only then, and at the end of a chunk)."""
         loop = asyncio.get_running_loop()
         while True:
             chunk = await self._stream.read()
             self._n["bytes_in"] += len(chunk)
+            now = loop.time()
             for piece in _slices(chunk):
-                now = loop.time()
                 self._line_in_free_s = max(now, self._line_in_free_s) + len(piece) / self._rate_in
+                frames = self._decoder.feed(piece)
+                if frames:
+                    await asyncio.sleep(self._line_in_free_s - now)
+                    now = loop.time()
+                    for frame in frames:
+                        self._dispatch(frame)
+            if self._line_in_free_s > now:  # the rest of the chunk is still on the line
                 await asyncio.sleep(self._line_in_free_s - now)
-                for frame in self._decoder.feed(piece):
-                    self._dispatch(frame)
 
     async def _serial_out(self) -> None:
         while True:
@@ -333,6 +374,54 @@ class XBeeEmulator:
             self._n["bytes_out"] += len(item.data)
             if item.after is not None:
                 item.after()
+
+    # Serial out on a pipe: the frame at the head of the output queue is on the line
+    # until a timer fires ``len / rate`` after it started, exactly when the task above
+    # would wake from its sleep; then it is written without waiting if the pipe has
+    # room (a task writes the rest otherwise) and the next frame starts.
+
+    def _line_next(self) -> None:
+        line = self._line
+        if line is None or line.busy or not self._out:
+            return
+        line.busy = True
+        delay = len(self._out[0].data) / self._rate_out
+        line.timer = line.loop.call_later(delay, self._line_sent)
+
+    def _line_sent(self) -> None:
+        line, pipe = self._line, self._pipe
+        assert line is not None
+        assert pipe is not None
+        line.timer = None
+        data = self._out[0].data
+        try:
+            n = pipe.write_nowait(data)
+        except LinkError as exc:
+            if not line.failed.done():
+                line.failed.set_exception(exc)
+            return
+        if n < len(data):
+            line.group.create_task(self._line_write_rest(pipe, data[n:]))
+        else:
+            self._line_done()
+
+    async def _line_write_rest(self, pipe: PipeEnd, rest: bytes) -> None:
+        await pipe.write(rest)
+        self._line_done()
+
+    def _line_done(self) -> None:
+        item = self._out.popleft()
+        self._out_bytes -= item.cost
+        self._n["bytes_out"] += len(item.data)
+        if self._line is not None:
+            self._line.busy = False
+        if item.after is not None:
+            item.after()
+        self._line_next()
+
+    @staticmethod
+    async def _line_errors(line: _Line) -> None:
+        await line.failed  # raises the LinkError of a failed write
 
     async def _radio(self) -> None:
         while True:
@@ -354,7 +443,10 @@ class XBeeEmulator:
             return
         self._out.append(_Out(data, cost, after))
         self._out_bytes += cost
-        self._out_ready.set()
+        if self._pipe is None:
+            self._out_ready.set()
+        else:
+            self._line_next()
 
     def _dispatch(self, frame: Frame) -> None:
         self._n["frames_in"] += 1
@@ -380,6 +472,7 @@ class XBeeEmulator:
         result = self._run_at(command.command.upper(), command.parameter)
         after = self._cfg
         self._settings = after.radio_settings
+        self._filters_duplicates = self._settings.mac_mode.filters_duplicates
         if after.baud != before.baud:
             self._rate_in = after.baud / 10.0
         set_out_rate = (

@@ -40,6 +40,29 @@ ComplexArray = npt.NDArray[np.complex128]
 IntArray = npt.NDArray[np.intp]
 
 
+def _matern32_coefficients(
+    dt: FloatArray, time_scale_s: float, variance: float
+) -> tuple[FloatArray, ...]:
+    """``(Φ00, Φ01, Φ10, Φ11, C00, C10, C11)`` of :func:`matern32_transition`, shaped as ``dt``."""
+    lam = np.sqrt(3.0) / time_scale_s
+    e = np.exp(-lam * dt)
+    ld = lam * dt
+    p00 = e * (1.0 + ld)
+    p01 = e * dt
+    p10 = -e * lam * lam * dt
+    p11 = e * (1.0 - ld)
+    e2 = e * e
+    ld2 = ld * ld
+    q11 = variance * (1.0 - e2 * ((1.0 + ld) ** 2 + ld2))
+    q12 = 2.0 * variance * lam * ld * ld * e2
+    q22 = variance * lam * lam * (1.0 - e2 * (ld2 + (1.0 - ld) ** 2))
+    c11 = np.sqrt(np.maximum(q11, 0.0))
+    positive = c11 > 0.0
+    c21 = np.where(positive, q12 / np.where(positive, c11, 1.0), 0.0)
+    c22 = np.sqrt(np.maximum(q22 - c21 * c21, 0.0))
+    return p00, p01, p10, p11, c11, c21, c22
+
+
 def matern32_transition(
     dt_s: npt.ArrayLike, time_scale_s: float, variance: float
 ) -> tuple[FloatArray, FloatArray]:
@@ -50,22 +73,12 @@ def matern32_transition(
     Cholesky factor of ``Q = P∞ − Φ·P∞·Φᵀ``, ``P∞ = diag(σ², λ²σ²)``, ``λ = √3/ℓ``.
     """
     dt = np.asarray(dt_s, dtype=np.float64)
-    lam = np.sqrt(3.0) / time_scale_s
-    e = np.exp(-lam * dt)
-    ld = lam * dt
+    p00, p01, p10, p11, c11, c21, c22 = _matern32_coefficients(dt, time_scale_s, variance)
     phi = np.empty((*dt.shape, 2, 2))
-    phi[..., 0, 0] = e * (1.0 + ld)
-    phi[..., 0, 1] = e * dt
-    phi[..., 1, 0] = -e * lam * lam * dt
-    phi[..., 1, 1] = e * (1.0 - ld)
-    e2 = e * e
-    q11 = variance * (1.0 - e2 * ((1.0 + ld) ** 2 + ld * ld))
-    q12 = 2.0 * variance * lam * ld * ld * e2
-    q22 = variance * lam * lam * (1.0 - e2 * (ld * ld + (1.0 - ld) ** 2))
-    c11 = np.sqrt(np.maximum(q11, 0.0))
-    safe = np.where(c11 > 0.0, c11, 1.0)
-    c21 = np.where(c11 > 0.0, q12 / safe, 0.0)
-    c22 = np.sqrt(np.maximum(q22 - c21 * c21, 0.0))
+    phi[..., 0, 0] = p00
+    phi[..., 0, 1] = p01
+    phi[..., 1, 0] = p10
+    phi[..., 1, 1] = p11
     chol = np.zeros((*dt.shape, 2, 2))
     chol[..., 0, 0] = c11
     chol[..., 1, 0] = c21
@@ -75,7 +88,7 @@ def matern32_transition(
 
 @dataclass(slots=True)
 class _LinkStates:
-    """Per-pair state of one radio channel, indexed ``[low id, high id]``."""
+    """Per-pair state of one radio channel, flat, at index ``low id · n + high id``."""
 
     time_s: FloatArray
     value: ComplexArray
@@ -92,44 +105,68 @@ class TemporalScatter:
         self._time_scale_s = time_scale_s
         self._rng = rng
         self._channels: dict[int, _LinkStates] = {}
+        self._sd = np.sqrt(self._VARIANCE)
+        self._sd_slope = self._sd * (np.sqrt(3.0) / time_scale_s)
 
     def _states(self, radio_channel: int) -> _LinkStates:
         states = self._channels.get(radio_channel)
         if states is None:
-            shape = (self._n, self._n)
+            size = self._n * self._n
             states = _LinkStates(
-                time_s=np.full(shape, np.nan),
-                value=np.zeros(shape, dtype=np.complex128),
-                slope=np.zeros(shape, dtype=np.complex128),
+                time_s=np.full(size, np.nan),
+                value=np.zeros(size, dtype=np.complex128),
+                slope=np.zeros(size, dtype=np.complex128),
             )
             self._channels[radio_channel] = states
         return states
 
-    def _normal(self, n: int) -> ComplexArray:
-        return np.asarray(
-            self._rng.standard_normal(n) + 1j * self._rng.standard_normal(n),
-            dtype=np.complex128,
-        )
+    def _normals(self, k: int, n: int) -> ComplexArray:
+        """``k`` complex draws of length ``n``, shape ``(k, n)``: row ``i`` has real parts
+        ``standard_normal(n)``, then imaginary parts ``standard_normal(n)``, in order."""
+        g = self._rng.standard_normal(2 * k * n).reshape(k, 2, n)
+        z = np.empty((k, n), dtype=np.complex128)
+        z.real = g[:, 0]
+        z.imag = g[:, 1]
+        return z
 
-    def sample(self, now_s: float, a: int, others: IntArray, radio_channel: int) -> ComplexArray:
-        """``Z(now_s)`` of the links ``(a, others[i])`` on ``radio_channel``."""
+    def pair_index(self, a: int, others: IntArray) -> IntArray:
+        """The flat state index of each link ``(a, others[i])`` (for :meth:`sample`)."""
+        return np.asarray(np.minimum(a, others) * self._n + np.maximum(a, others), dtype=np.intp)
+
+    def sample(
+        self,
+        now_s: float,
+        a: int,
+        others: IntArray,
+        radio_channel: int,
+        pairs: IntArray | None = None,
+    ) -> ComplexArray:
+        """``Z(now_s)`` of the links ``(a, others[i])`` on ``radio_channel``.
+
+        ``pairs`` is ``pair_index(a, others)``, if the caller keeps it.
+        """
         st = self._states(radio_channel)
-        lo, hi = np.minimum(a, others), np.maximum(a, others)
-        last = st.time_s[lo, hi]
-        fresh = np.isnan(last)
-        dt = np.where(fresh, 0.0, now_s - np.where(fresh, now_s, last))
-        if np.any(dt < 0.0):
+        idx = self.pair_index(a, others) if pairs is None else pairs
+        n = idx.shape[0]
+        dt = now_s - st.time_s[idx]
+        fresh = np.isnan(dt)
+        any_fresh = np.count_nonzero(fresh) > 0
+        if any_fresh:
+            dt[fresh] = 0.0
+        if np.count_nonzero(dt < 0.0):
             raise ConfigError(f"time went backwards for a link of bot {a} (now {now_s} s)")
-        n = others.shape[0]
-        sd = np.sqrt(self._VARIANCE)
-        lam = np.sqrt(3.0) / self._time_scale_s
-        x = np.where(fresh, sd * self._normal(n), st.value[lo, hi])
-        v = np.where(fresh, sd * lam * self._normal(n), st.slope[lo, hi])
-        phi, chol = matern32_transition(dt, self._time_scale_s, self._VARIANCE)
-        w1, w2 = self._normal(n), self._normal(n)
-        x_new = phi[:, 0, 0] * x + phi[:, 0, 1] * v + chol[:, 0, 0] * w1
-        v_new = phi[:, 1, 0] * x + phi[:, 1, 1] * v + chol[:, 1, 0] * w1 + chol[:, 1, 1] * w2
-        st.time_s[lo, hi] = now_s
-        st.value[lo, hi] = x_new
-        st.slope[lo, hi] = v_new
-        return np.asarray(x_new, dtype=np.complex128)
+        zx, zv, w1, w2 = self._normals(4, n)
+        x = st.value[idx]
+        v = st.slope[idx]
+        if any_fresh:
+            x[fresh] = (self._sd * zx)[fresh]
+            v[fresh] = (self._sd_slope * zv)[fresh]
+        p00, p01, p10, p11, c11, c21, c22 = _matern32_coefficients(
+            dt, self._time_scale_s, self._VARIANCE
+        )
+        x_new: ComplexArray = p00 * x + p01 * v + c11 * w1
+        v_new = p10 * x + p11 * v + c21 * w1 + c22 * w2
+        st.time_s[idx] = now_s
+        st.value[idx] = x_new
+        st.slope[idx] = v_new
+        return x_new

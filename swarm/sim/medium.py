@@ -91,9 +91,7 @@ from swarm.protocol.xbee import (
     TxStatusCode,
 )
 from swarm.sim.linkmodel import (
-    BoolArray,
     FloatArray,
-    IntArray,
     LinkModel,
     LogDistanceModel,
     PositionSource,
@@ -269,13 +267,15 @@ class MediumStats:
 
 @dataclass(slots=True)
 class _Air:
+    """One frame on the air; per-node values as lists (read one node at a time)."""
+
     sender: int
     channel: int
     start_s: float
     end_s: float
-    power_dbm: FloatArray
-    rssi_dbm: IntArray
-    delivered: BoolArray
+    power_dbm: list[float]
+    rssi_dbm: list[int]
+    delivered: list[bool]
 
 
 @dataclass(frozen=True, slots=True)
@@ -309,6 +309,7 @@ class Medium:
         self._before = before_transmit
         self._rng = random.Random(seed)
         self._radios: dict[int, Radio] = {}
+        self._order: list[tuple[int, Radio]] = []  # the attached radios, in node order
         self._seq: dict[int, int] = {}
         self._air: list[_Air] = []
         self._faults: dict[int, Fault] = {}
@@ -339,10 +340,12 @@ class Medium:
         if self._radios.get(node, radio) is not radio:
             raise ConfigError(f"node {node} already has a module attached")
         self._radios[node] = radio
+        self._order = sorted(self._radios.items())
 
     def detach(self, radio: Radio) -> None:
         if self._radios.get(radio.node) is radio:
             del self._radios[radio.node]
+            self._order = sorted(self._radios.items())
 
     def attached(self, node: int) -> bool:
         return node in self._radios
@@ -433,15 +436,14 @@ class Medium:
             now, radio.node, src.positions(), src.headings(), src.moving(),
             s.channel, s.tx_power_dbm,
         )  # fmt: skip
-        power = np.nan_to_num(np.asarray(rec.power_dbm, dtype=np.float64), nan=-math.inf)
         air = _Air(
             radio.node,
             s.channel,
             now,
             now + frame_airtime_s(len(frame.data)),
-            power,
-            np.asarray(rec.rssi_dbm, dtype=np.int64),
-            np.asarray(rec.delivered, dtype=np.bool_),
+            _power_list(rec.power_dbm),
+            np.asarray(rec.rssi_dbm, dtype=np.int64).tolist(),
+            np.asarray(rec.delivered, dtype=np.bool_).tolist(),
         )
         self._air.append(air)
         self._n["transmissions"] += 1
@@ -467,16 +469,11 @@ class Medium:
             RX_OPTION_PAN_BROADCAST if frame.options & TX_OPTION_PAN_BROADCAST else 0
         )
         acked = False
-        for node in sorted(self._radios):
-            radio = self._radios[node]
-            if node == air.sender:
+        heard_by = self._physically_heard(air, overlapping)
+        for node, radio in self._order:
+            if not heard_by[node]:
                 continue
             rs = radio.radio_settings
-            if rs.channel != air.channel:
-                self._n["other_channel"] += 1
-                continue
-            if not self._physically_heard(air, node, overlapping):
-                continue
             if not _accepts(rs, s, frame):
                 self._n["filtered"] += 1
                 continue
@@ -491,31 +488,49 @@ class Medium:
                 else:
                     acked = True
             heard = Heard(
-                s.address, int(air.rssi_dbm[node]), rx_options, frame.data, air.sender, frame.seq
+                s.address, air.rssi_dbm[node], rx_options, frame.data, air.sender, frame.seq
             )
-            copies = [heard] + [_as_duplicate(heard)] * extra
-            self._n["duplicated"] += extra
-            for copy in copies:
-                self._deliver(radio, copy, delay_s)
+            self._deliver(radio, heard, delay_s)
+            if extra:
+                self._n["duplicated"] += extra
+                duplicate = _as_duplicate(heard)
+                for _ in range(extra):
+                    self._deliver(radio, duplicate, delay_s)
         return acked
 
-    def _physically_heard(self, air: _Air, node: int, overlapping: list[_Air]) -> bool:
+    def _physically_heard(self, air: _Air, overlapping: list[_Air]) -> list[bool]:
+        """Per node: an attached module on the channel that physically heard the frame.
+
+        Counts every other attached node in exactly one of ``other_channel``,
+        ``below_sensitivity``, ``half_duplex`` and ``collided``, or none if it heard.
+        """
         sens = self._config.sensitivity_dbm
-        if not air.delivered[node] or air.rssi_dbm[node] < sens:
-            self._n["below_sensitivity"] += 1
-            return False
-        if any(g.sender == node for g in overlapping):
-            self._n["half_duplex"] += 1
-            return False
-        mine = air.power_dbm[node]
-        for g in overlapping:
-            theirs = g.power_dbm[node]
-            if theirs >= sens and mine - theirs < self._config.capture_db:
-                self._n["collided"] += 1
-                return False
-        return True
+        capture = self._config.capture_db
+        talking = {g.sender for g in overlapping}
+        delivered, rssi, mine = air.delivered, air.rssi_dbm, air.power_dbm
+        heard = [False] * len(delivered)
+        n = self._n
+        for node, radio in self._order:
+            if node == air.sender:
+                continue
+            if radio.radio_settings.channel != air.channel:
+                n["other_channel"] += 1
+            elif not delivered[node] or rssi[node] < sens:
+                n["below_sensitivity"] += 1
+            elif node in talking:
+                n["half_duplex"] += 1
+            elif any(
+                g.power_dbm[node] >= sens and mine[node] - g.power_dbm[node] < capture
+                for g in overlapping
+            ):
+                n["collided"] += 1
+            else:
+                heard[node] = True
+        return heard
 
     def _faults_for(self, src: int, dst: int) -> tuple[bool, bool, int, float]:
+        if not self._faults:
+            return _NO_FAULT
         lose = lose_ack = False
         extra = 0
         delay_s = 0.0
@@ -549,6 +564,24 @@ class Medium:
         if self._radios.get(radio.node) is radio:
             self._n["delivered"] += 1
             radio.hear(heard)
+
+
+_NO_FAULT = (False, False, 0, 0.0)
+
+
+def _power_list(power_dbm: FloatArray) -> list[float]:
+    """Received powers as a list, with NaN (the transmitter) as -inf and ±inf as the
+    largest finite values, like ``np.nan_to_num(power, nan=-inf)``."""
+    out: list[float] = np.asarray(power_dbm, dtype=np.float64).tolist()
+    for i, value in enumerate(out):
+        if value != value:
+            out[i] = -math.inf
+        elif value in (math.inf, -math.inf):
+            out[i] = math.copysign(_MAX_FLOAT, value)
+    return out
+
+
+_MAX_FLOAT = float(np.finfo(np.float64).max)
 
 
 def _as_duplicate(heard: Heard) -> Heard:

@@ -16,7 +16,8 @@ Guaranteed:
   written; nothing is duplicated, dropped or invented.
 - Each direction buffers at most ``capacity_bytes``; ``write()`` waits while the
   other side's buffer is full, like a kernel tty buffer, and returns once every byte
-  is in the buffer (not once it has been read).
+  is in the buffer (not once it has been read). ``write_nowait()`` (not part of
+  ``ByteStream``; the emulator uses it from timer callbacks) puts in what fits at once.
 - ``unplug()`` (on either end) cuts the cable at once: from then on ``read()`` and
   ``write()`` on both ends raise :class:`~swarm.errors.LinkError` naming the port, and
   any waiting ``read()`` or ``write()`` is woken to raise it. Bytes still buffered are lost.
@@ -140,6 +141,25 @@ class PipeEnd:
                 continue
             way.writable.clear()
             await way.writable.wait()
+
+    def write_nowait(self, data: bytes) -> int:
+        """Put as much of ``data`` in the pipe as fits now, without waiting; the count.
+
+        Raises :class:`LinkError` as :meth:`write` does. ``write_nowait`` and then
+        ``write`` of the rest is the same as one ``write``.
+        """
+        self._check(peer_closed_is_eof=True)
+        way = self._outbound
+        room = self._cable.capacity - len(way.buf)
+        if room <= 0 or not data:
+            return 0
+        if room < len(data):
+            way.buf += memoryview(data)[:room]
+        else:
+            way.buf += data
+            room = len(data)
+        way.readable.set()
+        return room
 
     async def close(self) -> None:
         """Close this end (idempotent). See the module docstring for the peer's view."""

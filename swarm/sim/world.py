@@ -10,6 +10,10 @@ Inputs are wheel commands (``set_wheels``, or a motor port via :meth:`World.actu
 A command takes effect at the start of the next sub-step and stays in force until the
 next command: like the real ``zumy_lcm_node``, a robot has no watchdog (FACTS §1).
 
+While every robot is idle (no command, no wheel turning), :meth:`World.advance_to` takes
+the sub-steps in blocks (nobody moves; batteries drain and report as they would), with
+exactly the result of taking them one by one, bit for bit.
+
 Per sub-step, for every robot at once: battery current and terminal voltage; wheel speeds
 follow their targets with a first-order lag (see :mod:`swarm.sim.robot`); body speed and
 yaw rate; heading noise of the floor; a proposed new position; collision resolution; the
@@ -83,6 +87,7 @@ CONTACT_MARGIN_M = 0.01
 """A contact ends when the gap grows past this; until then, no new collision is recorded."""
 
 _TICK_SLACK = 1e-6  # a time within a millionth of a sub-step of a boundary reaches it
+_IDLE_BLOCK_TICKS = 512  # the idle fast path advances at most this many sub-steps at once
 
 
 class HitKind(enum.Enum):
@@ -176,7 +181,8 @@ class _State:
         self.command = np.zeros((n, 2))
         self.wheel_v = np.zeros((n, 2))
         self.charge = column("initial_charge")
-        self.voltage = pack_voltage_v(self.charge, self.idle_a, self.resistance)
+        self._voltage = pack_voltage_v(self.charge, self.idle_a, self.resistance)
+        self._voltage_of: tuple[FloatArray, FloatArray] | None = None
         self.reported = np.full(n, np.nan)
         self.travelled = np.zeros(n)
         self.tick = 0
@@ -186,16 +192,44 @@ class _State:
         self.trace_times: list[float] = []
         self.trace_pos: list[FloatArray] = []
         self.trace_heading: list[FloatArray] = []
+        self._moving: BoolArray | None = None
 
     def moving(self) -> BoolArray:
-        result: BoolArray = np.any(self.command != 0.0, axis=1) | np.any(
-            self.wheel_v != 0.0, axis=1
-        )
-        return result
+        """Read-only; cached until the world calls :meth:`changed_motion`."""
+        if self._moving is None:
+            self._moving = ((self.command != 0.0) | (self.wheel_v != 0.0)).any(axis=1)
+            self._moving.flags.writeable = False
+        return self._moving
+
+    @property
+    def voltage(self) -> FloatArray:
+        """Terminal voltages, computed at the start of the last sub-step."""
+        if self._voltage_of is not None:
+            self._voltage = pack_voltage_v(*self._voltage_of, self.resistance)
+            self._voltage_of = None
+        return self._voltage
+
+    @voltage.setter
+    def voltage(self, value: FloatArray) -> None:
+        self._voltage = value
+        self._voltage_of = None
+
+    def voltage_at(self, charge: FloatArray, current: FloatArray) -> None:
+        """Set :attr:`voltage` to the pack voltage at ``charge`` and ``current``, lazily."""
+        self._voltage_of = (charge, current)
+
+    def changed_motion(self) -> None:
+        """Commands or wheel speeds changed: forget :meth:`moving`."""
+        self._moving = None
+
+    def idle(self) -> bool:
+        """No robot is commanded to move and every wheel is at rest."""
+        return not (np.count_nonzero(self.command) or np.count_nonzero(self.wheel_v))
 
 
 class GroundTruth:
-    """A read-only view of the world's true state. Every array returned is a read-only copy.
+    """A read-only view of the world's true state. Every array returned is read-only and
+    never changes afterwards (a copy, or for :meth:`moving` a snapshot that is replaced).
 
     For metrics, plots and the simulated radio channel; never handed to robot code.
     Robots appear in the order of :attr:`names` in every array.
@@ -241,7 +275,7 @@ class GroundTruth:
 
     def moving(self) -> BoolArray:
         """Shape (N,): wheels commanded non-zero, or still coasting (or stalled on a wall)."""
-        return _read_only(self._s.moving())  # type: ignore[return-value]
+        return self._s.moving()  # a read-only snapshot, replaced (never changed) on motion
 
     def pose(self, robot: str) -> Pose:
         """One robot's pose."""
@@ -354,6 +388,7 @@ class World:
             else _ticks(config.trace_period_s, config.substep_s)
         )
         self._carrier_phase = phase_rng.integers(0, self._carrier_ticks, size=len(params))
+        self._idle: _Idle | None = None
         self.truth = GroundTruth(self._s)
         """The read-only ground-truth view of this world."""
         self._record_trace()
@@ -379,6 +414,8 @@ class World:
         """
         command = MotorCommand(left, right)
         self._s.command[self._index(robot)] = (command.left, command.right)
+        self._s.changed_motion()
+        self._idle = None
 
     def place(self, robot: str | int, x_m: float, y_m: float, heading_rad: float) -> None:
         """Put a robot down at a pose by hand (the experimenter moving it), wheels stopped.
@@ -401,6 +438,8 @@ class World:
             )
         s.command[i] = 0.0
         s.wheel_v[i] = 0.0
+        s.changed_motion()
+        self._idle = None
         s.contacts[i] = False
 
     def step(self, dt_s: float) -> None:
@@ -413,10 +452,12 @@ class World:
         """Advance the world to time ``t_s`` (not before the current time)."""
         if not math.isfinite(t_s) or t_s < self._s.now_s:
             raise LocalProtocolError(f"cannot advance from {self._s.now_s} s to {t_s!r} s")
-        last = math.floor(t_s / self._s.config.substep_s + _TICK_SLACK)
-        while self._s.tick < last:
-            self._tick()
-        self._s.now_s = t_s
+        s = self._s
+        last = math.floor(t_s / s.config.substep_s + _TICK_SLACK)
+        while s.tick < last:
+            if not (s.idle() and self._idle_ticks(min(last - s.tick, _IDLE_BLOCK_TICKS))):
+                self._tick()
+        s.now_s = t_s
 
     def _index(self, robot: str | int) -> int:
         if isinstance(robot, str):
@@ -453,7 +494,9 @@ class World:
                 )
 
     def _tick(self) -> None:
+        self._idle = None
         s, h = self._s, self._s.config.substep_s
+        s.changed_motion()
         alive = s.charge > 0.0
         current = np.where(alive, s.idle_a + (s.motor_a * np.abs(s.command)).sum(axis=1), 0.0)
         s.voltage = pack_voltage_v(s.charge, current, s.resistance)
@@ -475,6 +518,109 @@ class World:
         s.tick += 1
         self._report_voltages()
         self._record_trace()
+
+    def _idle_ticks(self, count: int) -> bool:
+        """Up to ``count`` sub-steps at once while every robot is idle; False if none.
+
+        Exactly what ``count`` calls of :meth:`_tick` would do when no wheel turns:
+        nobody moves, each battery drains by the same amount per sub-step (subtracted
+        one sub-step at a time, as the step-by-step path does), headings are
+        renormalised, and the generator is drawn from in the same order (each
+        sub-step's floor noise, then its battery reports). It stops short of a
+        sub-step in which a draining battery would reach zero, which the step-by-step
+        path then takes. ``tests/sim/test_world.py`` checks both paths agree bit for bit.
+        """
+        s, n = self._s, len(self._s.names)
+        idle = self._idle
+        if idle is None:
+            idle = self._idle = _Idle.start(s, self._carrier_phase, self._carrier_ticks)
+        first = s.tick + 1
+        if count == 1 and idle.safe_ticks > 0 and first < idle.next_report:
+            # The common case (the world is synced before every transmission): one plain
+            # sub-step, no report, no battery near empty, headings settled.
+            if not idle.settled:
+                return self._idle_block(idle, 1)
+            self._rng.standard_normal(n)  # its floor noise
+            s.voltage_at(s.charge, idle.current)
+            s.charge = s.charge - idle.drain
+            idle.safe_ticks -= 1
+            s.tick = first
+            if self._trace_ticks is not None and first % self._trace_ticks == 0:
+                self._record_trace()
+            return True
+        return self._idle_block(idle, count)
+
+    def _idle_block(self, idle: _Idle, count: int) -> bool:
+        """:meth:`_idle_ticks` for any ``count``."""
+        s, n = self._s, len(self._s.names)
+        charges = np.empty((count + 1, n))  # row j: the charge after j sub-steps
+        charges[0] = s.charge
+        charges[1:] = idle.drain
+        np.subtract.accumulate(charges, axis=0, out=charges)
+        safe = (charges[1:] > 0.0) | idle.dead
+        if np.count_nonzero(safe) < safe.size:
+            count = int(np.argmin(safe.all(axis=1)))
+            if count == 0:
+                return False
+            charges = charges[: count + 1]
+        first = s.tick + 1
+        reports = first + count > idle.next_report
+        if reports:
+            self._idle_reports(idle, charges, first, count)
+        else:
+            self._rng.standard_normal(count * n)  # the floor noise of each sub-step
+        headings = [s.heading] if idle.settled else self._idle_headings(idle, count)
+        if self._trace_ticks is not None:
+            for tick in range(first, first + count):
+                if tick % self._trace_ticks == 0:
+                    s.trace_times.append(tick * s.config.substep_s)
+                    s.trace_pos.append(s.pos.copy())
+                    s.trace_heading.append(headings[min(tick - first, len(headings) - 1)].copy())
+        s.voltage_at(charges[count - 1], idle.current)
+        s.charge = charges[count].copy()
+        s.heading = headings[-1]
+        s.tick += count
+        if reports:
+            idle.next_report = _next_report(s.tick, self._carrier_phase, self._carrier_ticks)
+        idle.safe_ticks = _safe_ticks(s.charge, idle.drain)
+        return True
+
+    def _idle_reports(self, idle: _Idle, charges: FloatArray, first: int, count: int) -> None:
+        """The battery reports of ``count`` idle sub-steps from tick ``first`` on."""
+        s, n = self._s, len(self._s.names)
+        ticks = np.arange(first, first + count)
+        due = ((ticks[:, None] + self._carrier_phase) % self._carrier_ticks == 0) & (
+            charges[1:] > 0.0
+        )
+        normals = self._rng.standard_normal(count * n + int(due.sum()))
+        used = 0
+        for j in np.flatnonzero(due.any(axis=1)).tolist():
+            d = due[j]
+            k = int(d.sum())
+            start = (j + 1) * n + used  # after the floor noise of sub-steps 0..j
+            voltage = pack_voltage_v(charges[j][d], idle.current[d], s.resistance[d])
+            noise = normals[start : start + k] * s.voltage_noise[d]
+            s.reported[d] = (voltage + noise).astype(np.float32)
+            used += k
+
+    def _idle_headings(self, idle: _Idle, count: int) -> list[FloatArray]:
+        """Headings after each of up to ``count`` idle sub-steps, until they stop changing.
+
+        A sub-step renormalises each heading into [-pi, pi), which may move it by an
+        ulp. The list ends at the first repeat, so entry ``j`` (or the last) is the
+        heading after sub-step ``j``; from then on the headings are settled.
+        """
+        zero = np.zeros_like(self._s.heading)
+        out: list[FloatArray] = []
+        heading = self._s.heading
+        for _ in range(count):
+            nxt: FloatArray = (heading + zero + math.pi) % (2 * math.pi) - math.pi
+            out.append(nxt)
+            if nxt.tobytes() == heading.tobytes():
+                idle.settled = True
+                break
+            heading = nxt
+        return out
 
     def _move(self, h: float) -> None:
         s, floor = self._s, self._s.scene.floor
@@ -567,3 +713,52 @@ class World:
 
 def _ticks(period_s: float, substep_s: float) -> int:
     return max(1, round(period_s / substep_s))
+
+
+def _next_report(tick: int, phase: npt.NDArray[np.int64], period_ticks: int) -> int:
+    """The first tick after ``tick`` at which some robot is due to report its battery."""
+    return tick + 1 + int(np.min((-(tick + 1 + phase)) % period_ticks))
+
+
+@dataclass(slots=True)
+class _Idle:
+    """What stays fixed while every robot is idle (cached by :meth:`World._idle_ticks`)."""
+
+    current: FloatArray
+    drain: FloatArray
+    """Charge lost per sub-step."""
+    dead: BoolArray
+    """Robots that drain nothing (an empty battery, or no idle current)."""
+    next_report: int
+    """The first tick at which some robot may report (with a charged battery)."""
+    safe_ticks: int
+    """Sub-steps that surely leave every draining battery above zero."""
+    settled: bool = False
+    """Headings no longer change when renormalised."""
+
+    @classmethod
+    def start(cls, s: _State, phase: npt.NDArray[np.int64], period_ticks: int) -> _Idle:
+        alive = s.charge > 0.0
+        current = np.where(alive, s.idle_a + (s.motor_a * np.abs(s.command)).sum(axis=1), 0.0)
+        drain = current * s.config.substep_s / s.capacity_as
+        return cls(
+            current,
+            drain,
+            drain == 0.0,
+            _next_report(s.tick, phase, period_ticks),
+            _safe_ticks(s.charge, drain),
+        )
+
+
+def _safe_ticks(charge: FloatArray, drain: FloatArray) -> int:
+    """A lower bound on the sub-steps before a draining battery reaches zero.
+
+    Each subtraction of ``drain`` from a charge of at most 1 rounds by less than
+    ``2**-52``, so k of them leave more than ``charge - k * (drain + 2**-52)``; the
+    bound keeps 10 % of that and two sub-steps in hand.
+    """
+    draining = drain > 0.0
+    if not np.count_nonzero(draining):
+        return 1 << 62
+    steps = float(np.min(charge[draining] / (drain[draining] + 2.0**-52)))
+    return max(0, int(0.9 * steps) - 2)

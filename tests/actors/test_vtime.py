@@ -227,3 +227,40 @@ def test_runner_loop_factory() -> None:
 
     with asyncio.Runner(loop_factory=lambda: vtime.new_event_loop(start_time=10)) as runner:
         assert runner.run(main()) == 12.0
+
+
+def test_no_system_call_per_cycle_while_only_the_self_pipe_is_registered() -> None:
+    async def main() -> tuple[int, float]:
+        loop = asyncio.get_running_loop()
+        real = loop._selector._real  # type: ignore[attr-defined]
+        polls = 0
+        select = real.select
+
+        def counting(timeout: float | None = None) -> list[object]:
+            nonlocal polls
+            polls += 1
+            return select(timeout)  # type: ignore[no-any-return]
+
+        real.select = counting
+        for _ in range(640):
+            await asyncio.sleep(0.001)
+        return polls, vtime.now()
+
+    polls, now = vtime.run(main())
+    assert polls <= 2 * 640 // 64 + 2  # one cycle in 64 still polls (signals, the self-pipe)
+    assert now == pytest.approx(0.64)
+
+
+def test_a_thread_handing_work_to_the_loop_is_served() -> None:
+    async def main() -> int:
+        loop = asyncio.get_running_loop()
+        done: asyncio.Future[int] = loop.create_future()
+        thread = threading.Thread(target=lambda: loop.call_soon_threadsafe(done.set_result, 7))
+        thread.start()
+        thread.join()  # queued (and the loop woken) before the loop runs again
+        loop.call_later(3600.0, lambda: None)  # a far timer: time must not jump to it first
+        result = await done
+        assert loop.time() == 0.0
+        return result
+
+    assert vtime.run(main()) == 7

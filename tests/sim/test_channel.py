@@ -293,6 +293,27 @@ def test_the_static_cache_changes_no_result() -> None:
     assert np.array_equal(a.power_dbm, b.power_dbm, equal_nan=True)
 
 
+def test_the_static_cache_follows_turns_and_channels() -> None:
+    pos = np.array([[0.0, 0.0], [1.0, 0.2], [0.4, 1.5]])
+    head, still = np.array([0.0, 1.0, 2.0]), np.zeros(3, dtype=bool)
+    cached, fresh = Channel(3, seed=9), Channel(3, seed=9)
+    for step, (turned, radio_channel) in enumerate([(0.0, 0x0E), (0.5, 0x0E), (0.5, 0x0F)]):
+        head = head + np.array([0.0, 0.0, turned])
+        fresh._cache.clear()
+        a = cached.receive(0.3 * step, 0, pos, head, still, radio_channel, 0.0)
+        b = fresh.receive(0.3 * step, 0, pos, head, still, radio_channel, 0.0)
+        assert np.array_equal(a.power_dbm, b.power_dbm, equal_nan=True)
+
+
+def test_scatter_pair_index_is_the_same_link_both_ways() -> None:
+    scatter = TemporalScatter(5, 6.0, np.random.default_rng(0))
+    assert scatter.pair_index(3, np.array([0, 4])).tolist() == [0 * 5 + 3, 3 * 5 + 4]
+    assert (
+        scatter.pair_index(0, np.array([3])).tolist()
+        == scatter.pair_index(3, np.array([0])).tolist()
+    )
+
+
 def test_a_seed_sequence_seed_is_not_consumed() -> None:
     seq = np.random.SeedSequence(5)
     first = Channel(2, seed=seq).field_dbm([0, 0], 0.0, [[1.0, 0.0]], 0x0E)

@@ -28,7 +28,8 @@ from swarm.protocol.xbee import (
 from swarm.sim.emulator import ModuleConfig, XBeeEmulator, emulated_module
 from swarm.sim.linkmodel import StaticPositions
 from swarm.sim.medium import Medium
-from swarm.sim.pipe import PipeEnd
+from swarm.sim.pipe import PipeEnd, pipe_pair
+from swarm.transport import ByteStream
 
 OK = AtStatusCode.OK
 INVALID_COMMAND = AtStatusCode.INVALID_COMMAND
@@ -485,3 +486,69 @@ def test_same_seed_same_bytes() -> None:
     first = _traffic(3)
     assert all(first)
     assert _traffic(3) == first
+
+
+class _NotAPipe:
+    """A pipe end behind a plain ByteStream: the emulator then paces serial out with a
+    task (its path for any stream, such as a pty), not with timers (its pipe path)."""
+
+    def __init__(self, end: PipeEnd) -> None:
+        self._end = end
+
+    @property
+    def name(self) -> str:
+        return self._end.name
+
+    async def read(self) -> bytes:
+        return await self._end.read()
+
+    async def write(self, data: bytes) -> None:
+        await self._end.write(data)
+
+    async def close(self) -> None:
+        await self._end.close()
+
+
+def _host_reads(generic: bool) -> list[list[tuple[float, bytes]]]:
+    """What three slow hosts read, and when, from modules behind 24-byte pipes."""
+
+    async def main() -> list[list[tuple[float, bytes]]]:
+        loop = asyncio.get_running_loop()
+        medium = Medium(StaticPositions.line(3, 0.5), seed=5)
+        hosts: list[Host] = []
+        reads: list[list[tuple[float, bytes]]] = []
+        async with asyncio.TaskGroup() as tg:
+            for i in range(3):
+                host_end, module_end = pipe_pair(f"emulated://m{i}", capacity_bytes=24)
+                stream: ByteStream = _NotAPipe(module_end) if generic else module_end
+                config = ModuleConfig(address=i + 1, backoff_exponent=1)
+                tg.create_task(XBeeEmulator(stream, medium, i, config).run())
+                hosts.append(Host(host_end))
+                reads.append([])
+
+            async def read_slowly(i: int) -> None:  # the pipe fills: writes wait for room
+                with contextlib.suppress(LinkError):
+                    while True:
+                        await asyncio.sleep(0.01)
+                        reads[i].append((loop.time(), await hosts[i].end.read()))
+
+            for i in range(3):
+                tg.create_task(read_slowly(i))
+            await hosts[2].send(AtCommand(1, "BD", b"\x07"))  # 115200 after the response
+            for round_ in range(8):
+                for i, host in enumerate(hosts):
+                    dest = 0xFFFF if round_ % 2 else (i + 1) % 3 + 1
+                    await host.send(TxRequest16(round_ + 1, dest, 0, bytes([i]) * (5 + round_)))
+                await asyncio.sleep(0.002)
+            await asyncio.sleep(1.0)
+            for host in hosts:
+                host.end.unplug()
+        return reads
+
+    return vtime.run(main())
+
+
+def test_serial_out_on_a_pipe_paces_exactly_as_on_any_stream() -> None:
+    on_pipe = _host_reads(generic=False)
+    assert all(len(r) >= 8 for r in on_pipe)
+    assert _host_reads(generic=True) == on_pipe

@@ -124,3 +124,39 @@ def test_bad_sizes_are_config_errors() -> None:
         pipe_pair(capacity_bytes=0)
     with pytest.raises(ConfigError):
         pipe_pair(max_read_bytes=0)
+
+
+def test_write_nowait_puts_what_fits_and_never_waits() -> None:
+    async def main() -> tuple[list[int], bytes]:
+        host, module = pipe_pair(capacity_bytes=6)
+        counts = [host.write_nowait(b"0123"), host.write_nowait(b"4567"), host.write_nowait(b"8")]
+        first = await module.read()
+        counts.append(host.write_nowait(b"89"))
+        return counts, first + await module.read()
+
+    counts, data = vtime.run(main())
+    assert counts == [4, 2, 0, 2]  # the second only half fits, the third not at all
+    assert data == b"01234589"
+
+
+def test_write_nowait_then_write_of_the_rest_is_one_write() -> None:
+    async def main() -> bytes:
+        host, module = pipe_pair(capacity_bytes=4)
+        reader = asyncio.create_task(_read_exactly(module, 10))
+        data = b"0123456789"
+        n = host.write_nowait(data)
+        await host.write(data[n:])
+        return await reader
+
+    assert vtime.run(main()) == b"0123456789"
+
+
+def test_write_nowait_fails_like_write() -> None:
+    host, module = pipe_pair("emulated://bot2")
+    host.unplug()
+    with pytest.raises(LinkError, match="emulated://bot2: unplugged"):
+        host.write_nowait(b"x")
+    host, module = pipe_pair("emulated://bot3")
+    vtime.run(module.close())
+    with pytest.raises(LinkError, match="other end was closed"):
+        host.write_nowait(b"x")

@@ -305,6 +305,77 @@ def test_result_does_not_depend_on_how_time_is_cut() -> None:
     assert same(reference, drive_default(5, [0.1] * 80))
 
 
+def _state_bytes(w: World) -> list[bytes]:
+    """Everything observable about a world, bit for bit (and the generator's next draws)."""
+    t = w.truth
+    trace = t.trace()
+    arrays = [
+        t.positions(), t.headings(), t.charges(), t.battery_voltages(), t.moving(),
+        t.distance_travelled(), t.wheel_commands(), trace.times_s, trace.positions_m,
+        trace.headings_rad,
+    ]  # fmt: skip
+    reported = [w.actuator(i).reported_voltage() for i in range(len(w.names))]
+    extra = repr((t.now_s, t.collisions(), reported)).encode()
+    return [a.tobytes() for a in arrays] + [extra, w._rng.standard_normal(4).tobytes()]
+
+
+def _idle_and_busy(seed: int, step_by_step: bool) -> tuple[World, int]:
+    """Six drawn robots (one nearly empty) that stop, drive and stop again, at random times;
+    and how many sub-steps the idle fast path took."""
+    rng = np.random.default_rng(seed)
+    robots = tuple(
+        RobotStart(f"{i}", 0.4 + 0.3 * (i % 3), 0.4 + 0.4 * (i // 3), float(rng.uniform(-3, 3)),
+                   0.0008 if i == 0 else None)
+        for i in range(6)
+    )  # fmt: skip
+    scene = Scene(1.5, 1.5, obstacles=(Circle("post", 1.2, 1.2, 0.1),), robots=robots)
+    config = WorldConfig(carrier_period_s=0.13, trace_period_s=0.07 if seed % 2 else None)
+    w = World(scene, rng=np.random.default_rng(seed), config=config)
+    fast_ticks = 0
+    fast_path = w._idle_ticks
+
+    def idle_ticks(count: int) -> bool:
+        nonlocal fast_ticks
+        before = w._s.tick
+        took = not step_by_step and fast_path(count)
+        fast_ticks += w._s.tick - before
+        return took
+
+    w._idle_ticks = idle_ticks  # type: ignore[method-assign]
+    t = 0.0
+    for _ in range(120):
+        t += float(rng.choice([0.001, 0.01, 0.037, 0.2, 1.3]))
+        w.advance_to(t)
+        if rng.random() < 0.05:
+            w.set_wheels(int(rng.integers(6)), *rng.uniform(-0.3, 0.3, 2).tolist())
+        if rng.random() < 0.2:
+            for i in range(6):
+                w.set_wheels(i, 0.0, -0.0)
+    return w, fast_ticks
+
+
+@pytest.mark.parametrize("seed", range(3))
+def test_idle_fast_path_matches_the_step_by_step_path_bit_for_bit(seed: int) -> None:
+    fast, fast_ticks = _idle_and_busy(seed, step_by_step=False)
+    slow, none = _idle_and_busy(seed, step_by_step=True)
+    assert fast_ticks > 500  # both paths really ran
+    assert none == 0
+    assert fast.truth.charges()[0] == 0.0  # robot 0's battery ran out on the way
+    assert _state_bytes(fast) == _state_bytes(slow)
+
+
+def test_idle_world_keeps_reporting_and_draining() -> None:
+    w = drive_default(3, [])
+    for name in w.names:
+        w.set_wheels(name, 0.0, 0.0)
+    w.advance_to(100.0)  # in blocks of idle sub-steps
+    before = w.truth.charges()
+    w.advance_to(130.0)
+    assert np.all(w.truth.charges() < before)
+    assert not w.truth.moving().any()
+    assert all(w.actuator(i).reported_voltage() is not None for i in range(4))
+
+
 def test_time_is_explicit_and_only_moves_forward() -> None:
     w = one()
     w.advance_to(0.123)
