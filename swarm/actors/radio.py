@@ -408,15 +408,18 @@ class RadioActor(Actor[BeaconControl]):
         pending: asyncio.Future[bytes] | None = None
         try:
             while True:
-                if pending is None:
-                    pending = asyncio.ensure_future(stream.read())
-                if self._decoder.buffered:
-                    done, _ = await asyncio.wait({pending}, timeout=self._idle_s)
-                    if not done:  # the line went quiet inside a frame candidate
-                        self._dispatch(self._decoder.handle_idle())
-                        continue
-                data = await pending
-                pending = None
+                if pending is None and not self._decoder.buffered:
+                    data = await stream.read()  # no partial frame: no idle timeout needed
+                else:
+                    if pending is None:
+                        pending = asyncio.ensure_future(stream.read())
+                    if self._decoder.buffered:
+                        done, _ = await asyncio.wait({pending}, timeout=self._idle_s)
+                        if not done:  # the line went quiet inside a frame candidate
+                            self._dispatch(self._decoder.handle_idle())
+                            continue
+                    data = await pending
+                    pending = None
                 self.stats.bytes_read += len(data)
                 self._dispatch(self._decoder.feed(data))
         finally:
