@@ -19,7 +19,7 @@ from typing import Any
 
 from swarm.errors import SwarmError
 
-__all__ = ["COMMAND_MODULES", "build_parser", "main", "register_modules"]
+__all__ = ["COMMAND_MODULES", "build_parser", "integer", "main", "register_modules"]
 
 COMMAND_MODULES: tuple[str, ...] = (
     "swarm.cli.soak",
@@ -46,6 +46,14 @@ def build_parser() -> argparse.ArgumentParser:
     sub = parser.add_subparsers(dest="command", metavar="<command>", required=True)
     register_modules(sub, COMMAND_MODULES)
     return parser
+
+
+def integer(text: str) -> int:
+    """An argparse type for integers in any base Python accepts: ``14``, ``0x0E``, ``0b1110``."""
+    try:
+        return int(text, 0)
+    except ValueError as exc:
+        raise argparse.ArgumentTypeError(f"not an integer: {text!r}") from exc
 
 
 def register_modules(sub: Any, names: Sequence[str]) -> None:

@@ -20,6 +20,7 @@ import signal
 import sys
 from typing import Any
 
+from swarm.cli import integer
 from swarm.errors import ConfigError
 from swarm.sim.emulator import ModuleConfig
 from swarm.sim.linkmodel import StaticPositions
@@ -37,13 +38,6 @@ address it answers with, an example port URL), then runs until Ctrl-C.
 """
 
 
-def _int(text: str) -> int:
-    try:
-        return int(text, 0)
-    except ValueError as exc:
-        raise argparse.ArgumentTypeError(f"not an integer: {text!r}") from exc
-
-
 def register(sub: Any) -> None:
     """Add ``radio emulate`` to the ``radio`` subcommands."""
     parser: argparse.ArgumentParser = sub.add_parser(
@@ -58,7 +52,7 @@ def register(sub: Any) -> None:
     )
     parser.add_argument(
         "--first-address",
-        type=_int,
+        type=integer,
         default=0x2001,
         help="MY of the first module; the others count up (default 0x2001)",
     )

@@ -29,6 +29,7 @@ from swarm.actors.radio import RadioActor
 from swarm.actors.radio_config import DEFAULT_BEACON_PERIOD_S, RadioConfig
 from swarm.actors.sampler import RssiSampler
 from swarm.actors.serial_link import port_opener
+from swarm.cli import integer
 from swarm.errors import ConfigError, SwarmError
 
 __all__ = ["Row", "register", "render_table"]
@@ -50,13 +51,6 @@ _ONCE_DEFAULT_S = 2.0
 _CLEAR = "\x1b[H\x1b[J"
 
 
-def _int(text: str) -> int:
-    try:
-        return int(text, 0)
-    except ValueError as exc:
-        raise argparse.ArgumentTypeError(f"not an integer: {text!r}") from exc
-
-
 def register(sub: Any) -> None:
     """Add ``radio listen`` to the ``radio`` subcommands."""
     parser: argparse.ArgumentParser = sub.add_parser(
@@ -68,12 +62,17 @@ def register(sub: Any) -> None:
     parser.add_argument(
         "--port", required=True, help="port URL, e.g. serial:///dev/ttyUSB0?baud=57600&api=1"
     )
-    parser.add_argument("--address", type=_int, default=0, help="this radio's bot id (default 0)")
     parser.add_argument(
-        "--mac-base", type=_int, default=0, help="MY = mac-base + address (0x2000: original scheme)"
+        "--address", type=integer, default=0, help="this radio's bot id (default 0)"
     )
-    parser.add_argument("--channel", type=_int, default=0x0E, help="CH (default 0x0E)")
-    parser.add_argument("--pan", type=_int, default=0x9999, help="PAN ID (default 0x9999)")
+    parser.add_argument(
+        "--mac-base",
+        type=integer,
+        default=0,
+        help="MY = mac-base + address (0x2000: original scheme)",
+    )
+    parser.add_argument("--channel", type=integer, default=0x0E, help="CH (default 0x0E)")
+    parser.add_argument("--pan", type=integer, default=0x9999, help="PAN ID (default 0x9999)")
     parser.add_argument("--duration", type=float, help="stop after this many seconds")
     parser.add_argument(
         "--once",
