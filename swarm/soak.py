@@ -117,6 +117,7 @@ class SoakReport:
     completed: int
     failed: int
     delivered: int
+    """Deliveries at responders, including the one post-heal liveness command per bot."""
     duplicates_suppressed: int
     retransmissions: int
     yields: int
