@@ -37,6 +37,7 @@ COMMAND_MODULES: tuple[str, ...] = (
     "swarm.cli.survey",
     "swarm.cli.field",
     "swarm.cli.trend",
+    "swarm.cli.calibrate",
 )
 
 _DESCRIPTION = """\

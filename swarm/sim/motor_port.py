@@ -9,9 +9,15 @@ Like the LCM link, duties are sent as float32 (``base_cmd`` fields are ``float``
 battery voltage is the robot's last report (``carrier_state``, about 2 Hz), ``None``
 before its first. The port holds only the actuator, so robot code that is given a port
 cannot reach the world's ground truth through it. It never raises ``LinkError``.
+
+Whoever advances the world may pass ``before_command``, called before every command is
+applied: :class:`swarm.sim.simworld.SimWorld` brings the world up to the loop's time
+there, so a command takes effect when it was sent rather than at the world's last tick.
 """
 
 from __future__ import annotations
+
+from collections.abc import Callable
 
 import numpy as np
 
@@ -25,15 +31,20 @@ __all__ = ["SimMotorPort"]
 class SimMotorPort:
     """A :class:`swarm.motors.MotorPort` for one simulated robot."""
 
-    def __init__(self, actuator: Actuator) -> None:
+    def __init__(
+        self, actuator: Actuator, *, before_command: Callable[[], None] | None = None
+    ) -> None:
         self._actuator = actuator
+        self._before_command = before_command
         self._last: MotorCommand | None = None
         self._closed = False
 
     @classmethod
-    def for_robot(cls, world: World, robot: str) -> SimMotorPort:
+    def for_robot(
+        cls, world: World, robot: str, *, before_command: Callable[[], None] | None = None
+    ) -> SimMotorPort:
         """The port of the robot named ``robot`` in ``world``."""
-        return cls(world.actuator(robot))
+        return cls(world.actuator(robot), before_command=before_command)
 
     @property
     def robot(self) -> str:
@@ -67,5 +78,7 @@ class SimMotorPort:
 
     def _send(self, command: MotorCommand) -> None:
         wire = MotorCommand(float(np.float32(command.left)), float(np.float32(command.right)))
+        if self._before_command is not None:
+            self._before_command()
         self._actuator.command(wire.left, wire.right)
         self._last = wire

@@ -128,9 +128,12 @@ class SimWorld:
         return self._emulators[robot]
 
     def motor_port(self, robot: str) -> SimMotorPort:
-        """The motor port of one robot (it reaches only that robot's wheels and battery)."""
+        """The motor port of one robot (it reaches only that robot's wheels and battery).
+
+        A command through it takes effect at the loop's time: the world is brought up
+        to date first."""
         self._check(robot)
-        return SimMotorPort.for_robot(self.world, robot)
+        return SimMotorPort.for_robot(self.world, robot, before_command=self._sync_now)
 
     def place(self, robot: str, x_m: float, y_m: float, heading_rad: float = 0.0) -> None:
         """Move a robot by hand (as an experimenter would), at the current time."""
@@ -149,6 +152,9 @@ class SimWorld:
         while True:
             self._sync(loop.time())
             await asyncio.sleep(self.tick_s)
+
+    def _sync_now(self) -> None:
+        self._sync(asyncio.get_running_loop().time())
 
     def _sync(self, now_s: float) -> None:
         if self._origin_s is None:
