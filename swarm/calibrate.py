@@ -46,7 +46,7 @@ from dataclasses import dataclass, replace
 from statistics import fmean
 from typing import Protocol
 
-from swarm.actors.base import Mailbox
+from swarm.actors.base import Mailbox, leaf_exceptions
 from swarm.actors.motor import MotorActor, Move, Renew
 from swarm.errors import ConfigError, LinkError, UsageError
 from swarm.motion.calibration import Calibration, fit_speed_curve, trim_for
@@ -220,15 +220,21 @@ async def driving(
                 continue
             return done.report
 
-    async with asyncio.TaskGroup() as group:
-        task = group.create_task(actor.run(), name="calibrate:motor")
-        started = asyncio.ensure_future(actor.wait_started())
-        await asyncio.wait({started, task}, return_when=asyncio.FIRST_COMPLETED)
-        started.cancel()
-        try:
-            yield drive
-        finally:
-            actor.stop()
+    try:
+        async with asyncio.TaskGroup() as group:
+            task = group.create_task(actor.run(), name="calibrate:motor")
+            started = asyncio.ensure_future(actor.wait_started())
+            await asyncio.wait({started, task}, return_when=asyncio.FIRST_COMPLETED)
+            started.cancel()
+            try:
+                yield drive
+            finally:
+                actor.stop()
+    except BaseExceptionGroup as group:
+        leaves = [e for e in leaf_exceptions(group) if not isinstance(e, asyncio.CancelledError)]
+        if len(leaves) != 1:
+            raise
+        raise leaves[0] from leaves[0].__cause__
 
 
 async def _drive_checked(

@@ -22,7 +22,8 @@ Guaranteed:
 - The lease renewals live in the actor's own task group: when the behaviour crashes, is
   cancelled or stops, they stop, and the motor actor stops the robot within the lease
   (:data:`~swarm.actors.motor.DEFAULT_LEASE_S`). A restarted actor resumes with the same
-  core, which then hears the motion's end (``LEASE_EXPIRED``).
+  core but renews no lease taken before the crash, so the core then hears the motion's
+  end (``LEASE_EXPIRED``).
 - After :class:`~swarm.behaviour.io.Finish` the actor ends: it stops the robot, closes its
   inbox (so no source waits on it) and returns.
 
@@ -100,6 +101,7 @@ class BehaviourActor(CoreActor[io.Input, io.Action]):
         return self.result is not None
 
     async def serve(self) -> None:
+        self._leased.clear()  # a restart must not renew what was leased before the crash
         async with asyncio.TaskGroup() as tg:
             renewals = tg.create_task(self._renew_leases(), name=f"{self.name}:leases")
             try:

@@ -215,6 +215,7 @@ class _Run:
     stopped_s: float = 0.0
     settle_until_s: float = 0.0
     fraction: float = 0.0
+    refreshes: int = 0
 
     def progress(self, now: float) -> float:
         if self.run_s <= 0:
@@ -297,7 +298,9 @@ class MotorCore:
         if now >= run.lease_until_s:
             return self._stop(run, MotionStatus.LEASE_EXPIRED, now)
         if now >= run.next_refresh_s:
-            run.next_refresh_s = now + self.refresh_s
+            while run.next_refresh_s <= now:
+                run.refreshes += 1
+                run.next_refresh_s = run.started_s + (run.refreshes + 1) * self.refresh_s
             return [self._duties(run.move.motion)]
         return []
 

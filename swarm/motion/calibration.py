@@ -91,7 +91,8 @@ def field_problem(name: str, value: object) -> str | None:
         return None
     left = "[" if low_included else "("
     shown_high = "inf" if math.isinf(high) else f"{high:.4g}"
-    return f"must be within {left}{low:g}, {shown_high}), got {value}"
+    shown = str(int(value)) if float(value).is_integer() else repr(value)
+    return f"must be within {left}{low:g}, {shown_high}), got {shown}"
 
 
 @dataclass(frozen=True, slots=True)

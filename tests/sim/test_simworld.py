@@ -106,3 +106,26 @@ def test_real_time_mode_runs_the_same_world_on_an_ordinary_loop() -> None:
 
     world_s = asyncio.run(clock())
     assert 0.1 < world_s < 30.0
+
+
+def test_a_motor_command_takes_effect_when_it_is_sent_not_at_the_last_tick() -> None:
+    """Regression: the world was only advanced every tick_s, so a command sent between two
+    ticks took effect back at the last one (up to 50 ms early)."""
+
+    async def main() -> tuple[float, float]:
+        sim = _two_bots(1.0)
+        port = sim.motor_port(sim.names[0])
+        world = asyncio.create_task(sim.run())
+        await asyncio.sleep(0.23)  # between two ticks of 0.05 s
+        await port.set_pwm(0.5, 0.5)
+        started = sim.world.now_s
+        await asyncio.sleep(0.3)
+        await port.stop()
+        stopped = sim.world.now_s
+        world.cancel()
+        await asyncio.gather(world, return_exceptions=True)
+        return started, stopped
+
+    started, stopped = vtime.run(main())
+    assert started == pytest.approx(0.23)
+    assert stopped == pytest.approx(0.53)
