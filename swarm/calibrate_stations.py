@@ -23,6 +23,7 @@ from __future__ import annotations
 import asyncio
 import math
 from collections.abc import Awaitable, Callable
+from dataclasses import replace
 
 import numpy as np
 
@@ -31,7 +32,7 @@ from swarm.motion.odometry import wrap_angle
 from swarm.motors import MotorPort
 from swarm.sim.motor_port import SimMotorPort
 from swarm.sim.robot import Pose, RobotParams
-from swarm.sim.scene import RobotStart, default_scene
+from swarm.sim.scene import Floor, RobotStart, default_scene
 from swarm.sim.world import World
 
 __all__ = [
@@ -97,11 +98,14 @@ class SimulatedStation:
         return commanded_rad + wrap_angle(turned - commanded_rad)
 
 
-def simulated_station(seed: int, bot: int) -> SimulatedStation:
-    """Bot ``bot`` of seed ``seed``, alone in the default room (see the module docstring)."""
+def simulated_station(seed: int, bot: int, *, floor: Floor | None = None) -> SimulatedStation:
+    """Bot ``bot`` of seed ``seed``, alone in the default room (see the module docstring),
+    on the default floor or ``floor``."""
     name = str(bot)
     s = START_POSE
     scene = default_scene().with_robots([RobotStart(name, s.x_m, s.y_m, s.heading_rad)])
+    if floor is not None:
+        scene = replace(scene, floor=floor)
     rng = np.random.default_rng(np.random.SeedSequence([seed, bot, 1]))
     world = World(scene, rng=rng, params=[simulated_robot(seed, bot)])
     return SimulatedStation(world, name)
