@@ -8,8 +8,9 @@ code. Mermaid output needs nothing else; dot output needs the ``graphviz``
 Python package and the Graphviz binaries, and says so clearly when they are
 missing.
 
-The initiator and responder cycles come first; later parts of the project
-(behaviour machines) add themselves with :func:`register`.
+The initiator and responder cycles come first, then the behaviour machines
+(:mod:`swarm.behaviour`): each behaviour is drawn once, under its own name, even where two
+share a table (the paper's ascent and descent do).
 """
 
 from __future__ import annotations
@@ -135,5 +136,27 @@ def _register_builtin() -> None:
             ResponderState,
             [row.config() for row in RESPONDER_TRANSITIONS],
             ResponderState.IDLE,
+        )
+    )
+    _register_behaviours()
+
+
+def _register_behaviours() -> None:
+    from swarm.behaviour.approach import APPROACH_TRANSITIONS, ApproachState
+    from swarm.behaviour.paper import PAPER_TRANSITIONS, PaperState
+
+    paper = [row.config() for row in PAPER_TRANSITIONS]
+    for name, title in (
+        ("paper_ascent", "Gradient ascent, the paper's (§IV.A)"),
+        ("paper_descent", "Gradient descent, the paper's (§IV.B): lower is better"),
+    ):
+        register(MachineSpec(name, title, PaperState, paper, PaperState.IDLE))
+    register(
+        MachineSpec(
+            "approach",
+            "Approach: beacons on, navigate, arrival, beacons off",
+            ApproachState,
+            [row.config() for row in APPROACH_TRANSITIONS],
+            ApproachState.IDLE,
         )
     )

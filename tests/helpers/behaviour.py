@@ -1,0 +1,259 @@
+"""A synchronous toy world for behaviour machines: a whole run in milliseconds.
+
+:class:`FakeWorld` plays every actor a behaviour talks to, in virtual time, on a plane:
+
+- ``Measure``: a window drawn from a seeded RSSI model of the distance from the robot to
+  the sender (:class:`PathLossField`: a log-distance path loss plus Gaussian noise per
+  reading, whole dBm), one reading every ``reading_period_s``; a reading is lost with
+  probability ``reading_loss``, and a sender in ``silent`` sends nothing, so a window can
+  time out with what did arrive, as the sampler's do;
+- ``Move``: the motion's ``MotionDone`` (DONE) after its planned time, the robot's pose
+  moved as commanded; a newer ``Move`` preempts it and a ``Halt`` stops it (the answer
+  then comes at once, with the fraction that ran, and the pose moved by that fraction);
+- ``Send``: a ``CommandResult`` after ``command_s``, ``Completed``, or ``Failed`` when
+  ``lose(send)`` says the test loses it;
+- ``Beacons``, ``Report``, ``Finish``: recorded.
+
+A due timer is served before any input, as the actor shell does. The world keeps the
+truth (the pose) that bot code never sees; tests judge a run by it.
+"""
+
+from __future__ import annotations
+
+import heapq
+import math
+from collections.abc import Callable, Hashable, Mapping
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from swarm.behaviour.io import (
+    Action,
+    Behaviour,
+    Beacons,
+    Finish,
+    Halt,
+    Input,
+    Measure,
+    Move,
+    Report,
+    Send,
+    Start,
+)
+from swarm.motion.commands import Motion, MotionDone, MotionReport, MotionStatus, Turn
+from swarm.protocol.events import CommandResult, Completed, Failed
+from swarm.rssi.readings import Window, WindowResult, WindowStatus
+
+__all__ = ["FakeWorld", "PathLossField", "Pose"]
+
+
+@dataclass(frozen=True, slots=True)
+class PathLossField:
+    """RSSI at distance ``d``: ``ref_dbm - 10 * exponent * log10(d / 1 m)`` plus noise."""
+
+    ref_dbm: float = -50.0
+    exponent: float = 2.5
+    noise_db: float = 2.0
+    floor_dbm: int = -100
+    ceiling_dbm: int = -20
+    min_distance_m: float = 0.05
+
+    def mean_dbm(self, distance_m: float) -> float:
+        d = max(distance_m, self.min_distance_m)
+        return self.ref_dbm - 10 * self.exponent * math.log10(d)
+
+    def reading(self, rng: np.random.Generator, distance_m: float) -> int:
+        value = self.mean_dbm(distance_m) + rng.normal(0.0, self.noise_db)
+        return int(np.clip(round(value), self.floor_dbm, self.ceiling_dbm))
+
+
+@dataclass(slots=True)
+class Pose:
+    x_m: float
+    y_m: float
+    heading_rad: float
+
+    def moved(self, motion: Motion, fraction: float) -> Pose:
+        if isinstance(motion, Turn):
+            return Pose(self.x_m, self.y_m, self.heading_rad + motion.angle_rad * fraction)
+        step = motion.planned_m * fraction
+        return Pose(
+            self.x_m + step * math.cos(self.heading_rad),
+            self.y_m + step * math.sin(self.heading_rad),
+            self.heading_rad,
+        )
+
+
+@dataclass(slots=True)
+class _Motion:
+    tag: Hashable
+    motion: Motion
+    motion_id: int
+    started_s: float
+
+
+@dataclass(order=True, slots=True)
+class _Event:
+    time_s: float
+    seq: int
+    item: Input | None = field(compare=False)
+    motion_id: int | None = field(compare=False, default=None)
+
+
+class FakeWorld:
+    """See the module docstring."""
+
+    def __init__(
+        self,
+        *,
+        seed: int,
+        senders: Mapping[int, tuple[float, float]],
+        pose: Pose,
+        field_: PathLossField | None = None,
+        reading_period_s: float = 0.05,
+        reading_loss: float = 0.0,
+        silent: frozenset[int] = frozenset(),
+        command_s: float = 0.05,
+        lose: Callable[[Send], bool] | None = None,
+    ) -> None:
+        self.rng = np.random.default_rng(seed)
+        self.senders = dict(senders)
+        self.pose = pose
+        self.field = field_ or PathLossField()
+        self.reading_period_s = reading_period_s
+        self.reading_loss = reading_loss
+        self.silent = silent
+        self.command_s = command_s
+        self.lose = lose or (lambda send: False)
+        self.now = 0.0
+        self.actions: list[tuple[float, Action]] = []
+        self.poses: list[Pose] = [pose]
+        self.inputs = 0
+        self.timers = 0
+        self._events: list[_Event] = []
+        self._seq = 0
+        self._motion: _Motion | None = None
+        self._motion_ids = 0
+
+    # Truth, for judging a run.
+
+    def distance_m(self, sender: int) -> float:
+        x, y = self.senders[sender]
+        return math.hypot(self.pose.x_m - x, self.pose.y_m - y)
+
+    def of_type(self, kind: type[Action]) -> list[Action]:
+        return [a for _, a in self.actions if isinstance(a, kind)]
+
+    @property
+    def reports(self) -> list[Report]:
+        return [a for _, a in self.actions if isinstance(a, Report)]
+
+    # Running.
+
+    def run(self, core: Behaviour, *, max_steps: int = 100_000, until_s: float = 1e9) -> Finish:
+        """Run ``core`` from its Start until it finishes; its Finish."""
+        self._perform(core.handle(Start(), now=self.now))
+        for _ in range(max_steps):
+            if core.finished:
+                break
+            if self.now > until_s:
+                raise AssertionError(f"{core.name} still running at {self.now:.0f} s")
+            self._step(core)
+        else:
+            raise AssertionError(f"{core.name} did not finish in {max_steps} steps")
+        finish = self.of_type(Finish)
+        assert len(finish) == 1, finish
+        assert isinstance(finish[0], Finish)
+        return finish[0]
+
+    def _step(self, core: Behaviour) -> None:
+        deadline = core.next_deadline()
+        due = self._events[0].time_s if self._events else math.inf
+        if deadline is not None and deadline <= due:
+            self.now = max(self.now, deadline)
+            self.timers += 1
+            self._perform(core.handle_timer(now=self.now))
+            later = core.next_deadline()
+            assert core.finished or later is None or later > self.now, "a timer left it due"
+            return
+        if not self._events:
+            raise AssertionError(f"{core.name} waits forever in {core.state.name}")
+        event = heapq.heappop(self._events)
+        self.now = max(self.now, event.time_s)
+        if event.motion_id is not None:
+            if self._motion is None or self._motion.motion_id != event.motion_id:
+                return
+            self._end_motion(MotionStatus.DONE, 1.0)
+            return
+        assert event.item is not None
+        self.inputs += 1
+        self._perform(core.handle(event.item, now=self.now))
+
+    def _perform(self, actions: list[Action] | tuple[Action, ...]) -> None:
+        for action in list(actions):
+            self.actions.append((self.now, action))
+            if isinstance(action, Measure):
+                self._measure(action)
+            elif isinstance(action, Move):
+                self._move(action)
+            elif isinstance(action, Halt):
+                if self._motion is not None:
+                    self._end_motion(MotionStatus.STOPPED, None)
+            elif isinstance(action, Send):
+                self._send(action)
+            else:
+                assert isinstance(action, Report | Finish | Beacons), action
+
+    def _schedule(self, at_s: float, item: Input | None, motion_id: int | None = None) -> None:
+        self._seq += 1
+        heapq.heappush(self._events, _Event(at_s, self._seq, item, motion_id))
+
+    def _measure(self, m: Measure) -> None:
+        assert m.count is not None
+        readings: list[int] = []
+        times: list[float] = []
+        t = self.now
+        while len(readings) < m.count:
+            t += self.reading_period_s
+            if t > self.now + m.timeout_s:
+                break
+            if m.sender in self.silent or self.rng.random() < self.reading_loss:
+                continue
+            readings.append(self.field.reading(self.rng, self.distance_m(m.sender)))
+            times.append(t)
+        complete = len(readings) == m.count
+        status = WindowStatus.COMPLETE if complete else WindowStatus.TIMEOUT
+        at = times[-1] if complete else self.now + m.timeout_s
+        window = Window(m.sender, m.count, status, tuple(readings), tuple(times), self.now)
+        self._schedule(at, WindowResult(m.tag, window))
+
+    def _move(self, move: Move) -> None:
+        if self._motion is not None:
+            self._end_motion(MotionStatus.PREEMPTED, None)
+        self._motion_ids += 1
+        self._motion = _Motion(move.tag, move.motion, self._motion_ids, self.now)
+        self._schedule(self.now + move.motion.planned_s, None, self._motion_ids)
+
+    def _end_motion(self, status: MotionStatus, fraction: float | None) -> None:
+        motion = self._motion
+        assert motion is not None
+        self._motion = None
+        planned = motion.motion.planned_s
+        ran = 1.0 if planned == 0 else min(1.0, (self.now - motion.started_s) / planned)
+        fraction = ran if fraction is None else fraction
+        self.pose = self.pose.moved(motion.motion, fraction)
+        self.poses.append(self.pose)
+        report = MotionReport(
+            motion.motion_id, motion.motion, status, motion.started_s, self.now, self.now, fraction
+        )
+        self._schedule(self.now, MotionDone(motion.tag, report))
+
+    def _send(self, send: Send) -> None:
+        seq = len(self.of_type(Send))
+        outcome: Completed | Failed
+        if self.lose(send):
+            outcome = Failed(send.dst, send.kind, seq, "lost by the test")
+        else:
+            outcome = Completed(send.dst, send.kind, seq)
+        self._schedule(self.now + self.command_s, CommandResult(send.tag, outcome))
+
