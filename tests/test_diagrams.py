@@ -8,6 +8,8 @@ from pathlib import Path
 import pytest
 
 from swarm import diagrams
+from swarm.behaviour.approach import APPROACH_TRANSITIONS, Approach
+from swarm.behaviour.paper import PAPER_TRANSITIONS, PaperAscent, PaperDescent
 from swarm.errors import ConfigError
 from swarm.protocol.cycle import INITIATOR_TRANSITIONS, RESPONDER_TRANSITIONS
 
@@ -29,6 +31,34 @@ def test_committed_diagram_is_current(spec: diagrams.MachineSpec) -> None:
 def test_every_trigger_of_the_tables_is_drawn() -> None:
     text = diagrams.render(diagrams.registered()[0]) + diagrams.render(diagrams.registered()[1])
     for row in (*INITIATOR_TRANSITIONS, *RESPONDER_TRANSITIONS):
+        assert row.trigger.value in text
+        for guard in (row.when, row.unless):
+            if guard is not None:
+                assert f"[{'!' if guard is row.unless else ''}{guard.__name__}]" in text
+
+
+BEHAVIOUR_TABLES = {
+    "paper_ascent": PAPER_TRANSITIONS,
+    "paper_descent": PAPER_TRANSITIONS,
+    "approach": APPROACH_TRANSITIONS,
+}
+
+
+def test_every_behaviour_machine_is_drawn_under_its_own_name() -> None:
+    specs = {spec.name: spec for spec in diagrams.registered()}
+    machines = [PaperAscent(1), PaperDescent([1, 2]), Approach(1, PaperAscent(1))]
+    assert {m.name for m in machines} == set(BEHAVIOUR_TABLES)
+    for m in machines:
+        spec = specs[m.name]
+        assert spec.states is type(m.state)
+        assert spec.initial is m.state
+
+
+@pytest.mark.parametrize("name", sorted(BEHAVIOUR_TABLES))
+def test_every_trigger_and_guard_of_a_behaviour_table_is_drawn(name: str) -> None:
+    (spec,) = [spec for spec in diagrams.registered() if spec.name == name]
+    text = diagrams.render(spec)
+    for row in BEHAVIOUR_TABLES[name]:
         assert row.trigger.value in text
         for guard in (row.when, row.unless):
             if guard is not None:

@@ -22,15 +22,16 @@ from __future__ import annotations
 
 import heapq
 import math
-from collections.abc import Callable, Hashable, Mapping
+from collections.abc import Callable, Hashable, Mapping, Sequence
 from dataclasses import dataclass, field
+from typing import Generic, TypeVar
 
 import numpy as np
 
 from swarm.behaviour.io import (
     Action,
-    Behaviour,
     Beacons,
+    Behaviour,
     Finish,
     Halt,
     Input,
@@ -44,7 +45,7 @@ from swarm.motion.commands import Motion, MotionDone, MotionReport, MotionStatus
 from swarm.protocol.events import CommandResult, Completed, Failed
 from swarm.rssi.readings import Window, WindowResult, WindowStatus
 
-__all__ = ["FakeWorld", "PathLossField", "Pose"]
+__all__ = ["FakeWorld", "PathLossField", "Pose", "Script"]
 
 
 @dataclass(frozen=True, slots=True)
@@ -189,7 +190,7 @@ class FakeWorld:
         self.inputs += 1
         self._perform(core.handle(event.item, now=self.now))
 
-    def _perform(self, actions: list[Action] | tuple[Action, ...]) -> None:
+    def _perform(self, actions: Sequence[Action]) -> None:
         for action in list(actions):
             self.actions.append((self.now, action))
             if isinstance(action, Measure):
@@ -257,3 +258,82 @@ class FakeWorld:
             outcome = Completed(send.dst, send.kind, seq)
         self._schedule(self.now + self.command_s, CommandResult(send.tag, outcome))
 
+
+B = TypeVar("B", bound=Behaviour)
+
+
+class Script(Generic[B]):
+    """A behaviour driven by hand, one answer at a time, in virtual time.
+
+    Each method answers what the behaviour asked for (the pending windows, the motion,
+    the command) and returns the actions the answer called for, Reports left out.
+    """
+
+    def __init__(self, core: B) -> None:
+        self.core = core
+        self.now = 0.0
+        self.windows: dict[Hashable, Measure] = {}
+        self.move: Move | None = None
+        self.send: Send | None = None
+        self.log: list[Action] = []
+
+    def start(self) -> list[Action]:
+        return self._take(self.core.handle(Start(), now=self.now))
+
+    def window(
+        self, readings: Mapping[int, list[int]] | list[int], *, after_s: float = 1.5
+    ) -> list[Action]:
+        """Answer every pending window, sender by sender (a list: the same for each)."""
+        self.now += after_s
+        out: list[Action] = []
+        for tag, m in list(self.windows.items()):
+            values = readings if isinstance(readings, list) else readings[m.sender]
+            del self.windows[tag]
+            out += self._take(self.core.handle(self.result(m, values), now=self.now))
+        return out
+
+    def result(self, m: Measure, values: list[int]) -> WindowResult:
+        complete = len(values) == m.count
+        status = WindowStatus.COMPLETE if complete else WindowStatus.TIMEOUT
+        times = tuple(self.now - 0.01 * i for i in reversed(range(len(values))))
+        return WindowResult(m.tag, Window(m.sender, m.count, status, tuple(values), times, 0.0))
+
+    def motion(self, status: MotionStatus = MotionStatus.DONE) -> list[Action]:
+        """Answer the motion in flight."""
+        move = self.move
+        assert move is not None, "no motion in flight"
+        self.move = None
+        self.now += move.motion.planned_s
+        fraction = 1.0 if status is MotionStatus.DONE else 0.5
+        report = MotionReport(1, move.motion, status, 0.0, self.now, self.now, fraction)
+        return self._take(self.core.handle(MotionDone(move.tag, report), now=self.now))
+
+    def command(self, ok: bool = True) -> list[Action]:
+        send = self.send
+        assert send is not None, "no command in flight"
+        self.send = None
+        self.now += 0.1
+        outcome: Completed | Failed = (
+            Completed(send.dst, send.kind, 1) if ok else Failed(send.dst, send.kind, 1, "lost")
+        )
+        return self._take(self.core.handle(CommandResult(send.tag, outcome), now=self.now))
+
+    def timer(self) -> list[Action]:
+        """Let time reach the deadline."""
+        deadline = self.core.next_deadline()
+        assert deadline is not None, "no deadline"
+        self.now = max(self.now, deadline)
+        return self._take(self.core.handle_timer(now=self.now))
+
+    def _take(self, actions: Sequence[Action]) -> list[Action]:
+        self.log += actions
+        for a in actions:
+            if isinstance(a, Measure):
+                self.windows = {t: m for t, m in self.windows.items() if m.sender != a.sender} | {
+                    a.tag: a
+                }
+            elif isinstance(a, Move):
+                self.move = a
+            elif isinstance(a, Send):
+                self.send = a
+        return [a for a in actions if not isinstance(a, Report)]
