@@ -6,4 +6,13 @@ machine built from a table (:mod:`swarm.machines`), and the behaviour actor
 (:mod:`swarm.actors.behaviour`) runs it.
 
 - :mod:`swarm.behaviour.io`: the inputs a behaviour is given and the actions it returns.
+- :mod:`swarm.behaviour.machine`: the frame of a behaviour machine (a table machine that is a
+  behaviour).
+- :mod:`swarm.behaviour.compose`: behaviours as parts of another, with scoped tags.
+- :mod:`swarm.behaviour.measure`: one reading at one place (max of a window per sender).
+- :mod:`swarm.behaviour.paper`: the seed paper's gradient ascent and descent
+  (:mod:`swarm.behaviour.paper_config`: their parameters).
+- :mod:`swarm.behaviour.approach`: beacons on, navigate, arrival, beacons off.
+
+docs/behaviour.md describes them.
 """

@@ -35,7 +35,7 @@ The rules as implemented:
   the mean: we keep the real mean). High-spread windows are distrusted: measured once
   more, and the one that spread less is used (:mod:`swarm.behaviour.measure`).
 - **Drive time**: ``(|RSSI| - 40) * 0.05 + 0.2`` s, where RSSI is the reading of the last
-  place the robot moved to for being better (fixed during a stage, as ``lastRSSI`` is in
+  place the robot moved to for being better (it changes only then, as ``lastRSSI`` does in
   the code), **plus 0.3 s per navigation stage**, the stage counter cycling 0, 1, 0, 1
   (``counter_threshold = 1``). The paper's text says instead that stage ``n`` travels
   ``n * 10 cm`` "because 10cm is the wavelength of the Xbee signal" (§IV.A.2; the
@@ -65,8 +65,8 @@ The rules as implemented:
   the paper's −50 in both cases, as the issue asks. Every reading is tested, the first
   included (the code's ``check_end``).
 
-What the paper never needed, because its code waited forever: every request is
-answered by its timeout, and the machine keeps deadlines of its own
+What the code lacked (it waited forever for every reading and every command): here every
+request is answered by its timeout, and the machine keeps deadlines of its own
 (:class:`~swarm.behaviour.measure.WindowPolicy` for windows; a motion's planned time plus
 ``motion_margin_s``). A reading that fails is :class:`~swarm.behaviour.io.Finish`
 ``gave_up``; a motion that ends other than DONE (stopped, preempted, lease expired,
@@ -88,14 +88,21 @@ from __future__ import annotations
 import enum
 import math
 from collections.abc import Hashable, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 from swarm.behaviour.io import Finish, Halt, Input, Move, Report, ReportKind, Start
 from swarm.behaviour.machine import MachineBehaviour
-from swarm.behaviour.measure import Measurement, WindowPolicy
+from swarm.behaviour.measure import Measurement
+from swarm.behaviour.paper_config import (
+    ASCENT_CONFIG,
+    DESCENT_CONFIG,
+    PAPER_DUTY,
+    PAPER_SPEED_M_S,
+    PAPER_TURN_S,
+    PaperConfig,
+)
 from swarm.errors import UsageError
 from swarm.machines import Row
-from swarm.motion.calibration import Calibration
 from swarm.motion.commands import Drive, Motion, MotionDone, MotionStatus, Turn
 from swarm.rssi.readings import WindowResult
 
@@ -114,69 +121,6 @@ __all__ = [
     "PaperTrigger",
     "Step",
 ]
-
-PAPER_DUTY = (0.22 + 0.20) / 2
-"""The mean of the code's wheel duties for driving (``left_wheel``, ``right_wheel``)."""
-PAPER_SPEED_M_S = Calibration().speed_m_s_per_duty * (PAPER_DUTY - Calibration().deadband_duty)
-"""The ground speed of :data:`PAPER_DUTY` on the nominal robot: about 0.14 m/s."""
-PAPER_TURN_S = 0.55
-"""``LCMBot.turn90``: a 90° turn at ±0.18 duty for 0.55 s."""
-
-
-@dataclass(frozen=True, slots=True)
-class PaperConfig:
-    """The paper's parameters, with the code's values; see the module docstring."""
-
-    window: WindowPolicy = field(default_factory=WindowPolicy)
-    drive_offset_db: float = 40.0
-    """The drive time is ``(|RSSI| - drive_offset_db) * drive_s_per_db + drive_base_s``."""
-    drive_s_per_db: float = 0.05
-    drive_base_s: float = 0.2
-    min_drive_s: float = 0.1
-    stage_s: float = 0.3
-    """Added to the drive time per navigation stage."""
-    stages: int = 2
-    """The stage counter cycles 0 .. stages - 1 (the code's ``counter_threshold = 1``)."""
-    headings: int = 4
-    speed_m_s: float = PAPER_SPEED_M_S
-    turn_angle_rad: float = math.pi / 2
-    turn_rate_rad_s: float = (math.pi / 2) / PAPER_TURN_S
-    right_turn_refinement: bool = True
-    max_legs: int = 1000
-    """Forward legs (a drive from a measured start) before giving up."""
-    max_motion_faults: int = 5
-    """Motion faults (any end but DONE, or an overrun) before giving up."""
-    motion_margin_s: float = 5.0
-    """How long past its planned time a motion's answer may take before it overran."""
-    halt_wait_s: float = 5.0
-    """How long after a Halt the motion's answer may take before the motors count as silent."""
-
-    def __post_init__(self) -> None:
-        for name in ("drive_s_per_db", "drive_base_s", "stage_s", "drive_offset_db"):
-            if not math.isfinite(getattr(self, name)) or getattr(self, name) < 0:
-                raise UsageError(f"PaperConfig.{name} must be >= 0, got {getattr(self, name)!r}")
-        for name in ("min_drive_s", "speed_m_s", "turn_angle_rad", "turn_rate_rad_s"):
-            if not math.isfinite(getattr(self, name)) or getattr(self, name) <= 0:
-                raise UsageError(f"PaperConfig.{name} must be > 0, got {getattr(self, name)!r}")
-        for name in ("motion_margin_s", "halt_wait_s"):
-            if not math.isfinite(getattr(self, name)) or getattr(self, name) <= 0:
-                raise UsageError(f"PaperConfig.{name} must be > 0, got {getattr(self, name)!r}")
-        for name in ("stages", "headings", "max_legs"):
-            if not (isinstance(getattr(self, name), int) and getattr(self, name) >= 1):
-                raise UsageError(f"PaperConfig.{name} must be an integer >= 1")
-        if not (isinstance(self.max_motion_faults, int) and self.max_motion_faults >= 0):
-            raise UsageError("PaperConfig.max_motion_faults must be an integer >= 0")
-
-    def drive_s(self, reading_dbm: float, stage: int) -> float:
-        """How long to drive on each leg, from the drive time's reading and the stage."""
-        base = (abs(reading_dbm) - self.drive_offset_db) * self.drive_s_per_db + self.drive_base_s
-        return max(self.min_drive_s, base) + stage * self.stage_s
-
-
-ASCENT_CONFIG = PaperConfig()
-"""``GAscent_beta.py``."""
-DESCENT_CONFIG = PaperConfig(drive_base_s=0.4, right_turn_refinement=False)
-"""``GDscent_multiBot.py``: a longer drive, no right-turn refinement."""
 
 
 class PaperState(enum.Enum):

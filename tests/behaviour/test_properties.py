@@ -31,7 +31,7 @@ from collections.abc import Callable, Hashable, Sequence
 from typing import TypeVar
 
 import pytest
-from hypothesis import event, given
+from hypothesis import event, given, settings
 from hypothesis import strategies as st
 
 from swarm.behaviour.approach import Approach
@@ -58,6 +58,8 @@ SMALL = WindowPolicy(timeout_s=3.0, max_failed_windows=2, answer_margin_s=1.0)
 """Small budgets, so that a whole run fits in one Hypothesis example."""
 NAV = {"window": SMALL, "max_legs": 3, "max_motion_faults": 2}
 STALE_CAP = 25
+EXAMPLES = min(settings.default.max_examples, 150)
+"""Whole runs are long examples: the CI profile's 600 would cost minutes."""
 T = TypeVar("T")
 
 NAVIGATOR_ACTIONS = (Measure, Move, Halt, Report, Finish)
@@ -277,6 +279,7 @@ DOWN = [*range(-48, -28, 1), -65]
         pytest.param(approach, APPROACH_ACTIONS, UP, id="approach"),
     ],
 )
+@settings(max_examples=EXAMPLES)
 @given(data=st.data())
 def test_safe_and_finished_within_the_budget_whatever_the_world_says(
     make: Callable[[], PaperAscent | PaperDescent | Approach],

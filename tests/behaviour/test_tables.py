@@ -15,7 +15,7 @@ from collections.abc import Callable, Sequence
 from typing import Any
 
 import pytest
-from hypothesis import event, given
+from hypothesis import event, given, settings
 from hypothesis import strategies as st
 
 from swarm.behaviour.approach import (
@@ -40,6 +40,7 @@ from swarm.motion.commands import MotionDone, MotionReport, MotionStatus, Turn
 from tests.helpers.behaviour import Script
 
 TARGET = 3
+EXAMPLES = min(settings.default.max_examples, 150)
 Machine = PaperNavigator | Approach
 Trigger = PaperTrigger | ApproachTrigger
 
@@ -232,6 +233,7 @@ MACHINES = [
 
 
 @pytest.mark.parametrize(("make", "states", "triggers", "table"), MACHINES)
+@settings(max_examples=EXAMPLES)
 @given(
     steps=st.lists(
         st.tuples(st.integers(0, 50), st.sampled_from([-70.0, -60.0, -55.0, -30.0])),
