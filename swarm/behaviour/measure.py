@@ -154,7 +154,7 @@ class Measurement:
 
     def owns(self, tag: Hashable) -> bool:
         """True for the tag of a window this measurement still waits for."""
-        return not self.over and any(s.tag == tag for s in self._senders.values())
+        return self._waiting_for(tag) is not None
 
     def take(self, result: WindowResult, *, now: float) -> list[Measure | Report]:
         """One window; what to ask for next (nothing for a window it does not wait for)."""
@@ -190,7 +190,7 @@ class Measurement:
         return out
 
     def _waiting_for(self, tag: Hashable) -> int | None:
-        if self.over:
+        if self.over or tag is None:
             return None
         return next((k for k, s in self._senders.items() if s.tag == tag), None)
 
