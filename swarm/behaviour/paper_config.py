@@ -27,7 +27,7 @@ __all__ = [
 
 PAPER_DUTY = (0.22 + 0.20) / 2
 """The mean of the code's wheel duties for driving (``left_wheel``, ``right_wheel``)."""
-PAPER_SPEED_M_S = Calibration().speed_m_s_per_duty * (PAPER_DUTY - Calibration().deadband_duty)
+PAPER_SPEED_M_S = Calibration().speed_at(PAPER_DUTY)
 """The ground speed of :data:`PAPER_DUTY` on the nominal robot: about 0.14 m/s."""
 PAPER_TURN_S = 0.55
 """``LCMBot.turn90``: a 90° turn at ±0.18 duty for 0.55 s."""

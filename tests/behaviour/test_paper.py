@@ -26,6 +26,7 @@ from swarm.behaviour.paper import (
     PaperState,
 )
 from swarm.errors import UsageError
+from swarm.motion.calibration import Calibration
 from swarm.motion.commands import Drive, MotionStatus, Turn
 from tests.helpers.behaviour import FakeWorld, Pose, Script
 
@@ -92,7 +93,7 @@ def test_the_drive_time_is_the_code_s() -> None:
 
 
 def test_speed_and_turn_are_the_code_s_duties_on_the_nominal_robot() -> None:
-    assert pytest.approx((0.21 - 0.02) * 0.74) == PAPER_SPEED_M_S
+    assert pytest.approx(Calibration().speed_at(0.21)) == PAPER_SPEED_M_S
     assert 0.13 < PAPER_SPEED_M_S < 0.15
     s, drive = at_first_drive()
     assert (drive.speed_m_s, drive.duration_s, drive.curvature_1_m) == (
