@@ -50,6 +50,7 @@ from urllib.parse import urlsplit
 from swarm.actors.base import Actor, RestartPolicy, Supervisor
 from swarm.actors.beacon_control import BeaconController
 from swarm.actors.behaviour import BehaviourActor
+from swarm.actors.motor import MotorActor
 from swarm.actors.protocol import Observer, ProtocolActor
 from swarm.actors.radio import RadioActor
 from swarm.actors.radio_config import RadioConfig
@@ -60,6 +61,7 @@ from swarm.behaviour.algorithms import Algorithm
 from swarm.behaviour.io import Behaviour
 from swarm.errors import ConfigError, LinkError, UsageError
 from swarm.motion.calibration import Calibration
+from swarm.motors import MotorPort
 from swarm.protocol.codec import SwarmKey
 from swarm.protocol.config import CycleConfig
 from swarm.protocol.endpoint import Endpoint
@@ -68,6 +70,7 @@ from swarm.sim.net_radio import NetRadio
 from swarm.sim.simworld import SimWorld
 
 __all__ = [
+    "MOTOR_SCHEMES",
     "RADIO_SCHEMES",
     "Bot",
     "BotSpec",
@@ -165,6 +168,39 @@ RADIO_SCHEMES: dict[str, RadioBuilder] = {
 """Radio URL schemes and how each builds its radio."""
 
 
+MotorPortBuilder = Callable[[BotSpec, Site], MotorPort]
+"""Opens a bot's motor port for a URL scheme."""
+
+
+def _sim_motor_port(spec: BotSpec, site: Site) -> MotorPort:
+    url = urlsplit(spec.motor_url or "")
+    robot = url.netloc or url.path.lstrip("/")
+    if site.world is None:
+        raise ConfigError(f"{spec.motor_url}: sim:// motors exist only in a simulated world")
+    if not robot:
+        raise ConfigError(f"{spec.motor_url}: name the robot, as in sim://ROBOT")
+    try:
+        return site.world.motor_port(robot)
+    except UsageError as exc:
+        raise ConfigError(f"{spec.motor_url}: {exc}") from exc
+
+
+MOTOR_SCHEMES: dict[str, MotorPortBuilder] = {
+    "sim": _sim_motor_port,
+}
+"""Motor URL schemes and how each opens its port (LCM's come with ``run``)."""
+
+
+def _motor_port(spec: BotSpec, site: Site) -> MotorPort:
+    url = spec.motor_url or ""
+    scheme = urlsplit(url).scheme
+    builder = MOTOR_SCHEMES.get(scheme)
+    if builder is None:
+        known = ", ".join(f"{s}://" for s in MOTOR_SCHEMES)
+        raise ConfigError(f"motor URL {url!r}: unknown scheme {scheme!r}; use one of {known}")
+    return builder(spec, site)
+
+
 class Bot:
     """One bot's actors under one supervisor; built by :func:`build_bot`."""
 
@@ -173,6 +209,7 @@ class Bot:
         label = spec.label
         self.supervisor = Supervisor(site.restart, name=label)
         self.sampler = RssiSampler(f"{label}:sampler", ring_size=spec.ring_size)
+        motor_port = None if spec.motor_url is None else _motor_port(spec, site)
         self.radio_actor, self.radio = _radio_builder(spec)(spec, site, self.sampler)
         endpoint = Endpoint(spec.address, spec.epoch, spec.cycle)
         self.protocol = ProtocolActor(
@@ -184,9 +221,15 @@ class Bot:
         )
         self.beacons = BeaconController(self.radio, name=f"{label}:beacons")
         self.protocol.events.subscribe(self.beacons.inbox)
+        self.motor: MotorActor | None = None
+        if motor_port is not None:
+            self.motor = MotorActor(
+                motor_port,
+                spec.calibration,
+                motion_sink=self.sampler.note_motion,
+                name=f"{label}:motor",
+            )
         self.behaviour: BehaviourActor | None = None
-        if spec.motor_url is not None:
-            raise ConfigError(f"{spec.motor_url}: no motor port scheme is known yet")
         if spec.behaviour is not None:
             self.behaviour = BehaviourActor(
                 spec.behaviour(spec),
@@ -194,6 +237,7 @@ class Bot:
                 sampler=self.sampler.inbox,
                 protocol=self.protocol.inbox,
                 radio=self.radio,
+                motor=None if self.motor is None else self.motor.inbox,
                 name=f"{label}:behaviour",
             )
             self.protocol.events.subscribe(self.behaviour.inbox)
@@ -206,8 +250,13 @@ class Bot:
         sup.add(self.radio_actor, after=[self.sampler.name], restart=False)
         sup.add(self.protocol, after=[self.radio_actor.name])
         sup.add(self.beacons, after=[self.protocol.name])
+        after = [self.protocol.name, self.sampler.name]
+        if self.motor is not None:
+            sup.add(self.motor, after=[self.sampler.name])
+            sup.add_shutdown_hook(self.motor.stop_motors, name=f"{self.motor.name}:stop")
+            after.append(self.motor.name)
         if self.behaviour is not None:
-            sup.add(self.behaviour, after=[self.protocol.name, self.sampler.name])
+            sup.add(self.behaviour, after=after)
 
     def __repr__(self) -> str:
         return f"<Bot {self.spec.label} {self.spec.radio_url}>"
@@ -219,6 +268,7 @@ class Bot:
             self.radio_actor,
             self.protocol,
             self.beacons,
+            self.motor,
             self.behaviour,
         ]
         return [actor for actor in found if actor is not None]

@@ -8,9 +8,11 @@ import asyncio
 import pytest
 
 from swarm.actors import vtime
-from swarm.actors.base import sole_error
+from swarm.actors.base import Mailbox, sole_error
+from swarm.actors.motor import Move
 from swarm.bot import BotSpec, Site, build_bot, build_bots, running
 from swarm.errors import ConfigError, EscalationError, UsageError
+from swarm.motion.commands import Drive, MotionDone
 from swarm.protocol import Completed, Delivered, Failed, Kind, SwarmKey
 from swarm.sim.message_net import Impairments, MessageNet
 from swarm.sim.scene import RobotStart, default_scene
@@ -132,6 +134,35 @@ def test_urls_the_site_cannot_resolve_are_config_errors() -> None:
         build_bot(BotSpec(1, "net://"))
     with pytest.raises(UsageError, match="one address"):
         build_bots([BotSpec(1, "net://"), BotSpec(1, "net://", name="twin")], Site(net=None))
+    net = Site(net=MessageNet())
+    with pytest.raises(ConfigError, match="motor URL 'lcm://x': unknown scheme 'lcm'"):
+        build_bot(BotSpec(1, "net://", motor_url="lcm://x"), net)
+    with pytest.raises(ConfigError, match="simulated world"):
+        build_bot(BotSpec(1, "net://", motor_url="sim://01"), net)
+    sim = _world(1)
+    with pytest.raises(ConfigError, match="sim://nobody: no robot 'nobody'"):
+        build_bot(BotSpec(1, sim.url("01"), motor_url="sim://nobody"), Site(world=sim))
+
+
+def test_a_bot_with_motors_drives_its_robot_and_stops_it_on_the_way_out() -> None:
+    async def main() -> tuple[float, float, tuple[float, float]]:
+        sim = _world(1)
+        bot = build_bot(BotSpec(1, sim.url("01"), motor_url="sim://01"), Site(world=sim))
+        assert bot.motor is not None
+        done: Mailbox[MotionDone] = Mailbox(4)
+        async with running(bot, world=sim):
+            start = sim.truth.pose("01").x_m
+            await bot.motor.inbox.put(Move(Drive(0.2, duration_s=5.0), 10.0, "leg", done))
+            await asyncio.sleep(1.0)
+            moved = sim.truth.pose("01").x_m - start
+        await asyncio.sleep(0.5)
+        wheels = sim.truth.wheel_commands()[0]
+        return moved, len(done), (float(wheels[0]), float(wheels[1]))
+
+    moved, answers, wheels = vtime.run(main())
+    assert moved > 0.1
+    assert answers == 1  # the drive was answered (STOPPED) when the bot stopped
+    assert wheels == (0.0, 0.0)
 
 
 def test_a_bot_whose_radio_cannot_start_makes_running_fail() -> None:

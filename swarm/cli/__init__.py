@@ -38,6 +38,7 @@ COMMAND_MODULES: tuple[str, ...] = (
     "swarm.cli.field",
     "swarm.cli.trend",
     "swarm.cli.calibrate",
+    "swarm.cli.ascent",
 )
 
 _DESCRIPTION = """\

@@ -32,6 +32,7 @@ from __future__ import annotations
 
 import asyncio
 import logging
+from collections.abc import Sequence
 
 import numpy as np
 
@@ -41,6 +42,7 @@ from swarm.sim.emulator import ModuleConfig, XBeeEmulator, emulated_module
 from swarm.sim.medium import Medium, MediumConfig
 from swarm.sim.motor_port import SimMotorPort
 from swarm.sim.pipe import PipeEnd
+from swarm.sim.robot import RobotParams
 from swarm.sim.scene import Scene, default_scene
 from swarm.sim.world import GroundTruth, World, WorldConfig
 from swarm.transport import ByteStream, PortSpec
@@ -62,6 +64,7 @@ class SimWorld:
         medium_config: MediumConfig | None = None,
         world_config: WorldConfig | None = None,
         module_config: ModuleConfig | None = None,
+        robot_params: Sequence[RobotParams] | None = None,
         tick_s: float = 0.05,
     ) -> None:
         if not tick_s > 0:
@@ -72,7 +75,12 @@ class SimWorld:
         self.seed = seed
         self.tick_s = tick_s
         world_seq, channel_seq, medium_seq = np.random.SeedSequence(seed).spawn(3)
-        self.world = World(self.scene, rng=np.random.default_rng(world_seq), config=world_config)
+        self.world = World(
+            self.scene,
+            rng=np.random.default_rng(world_seq),
+            config=world_config,
+            params=robot_params,
+        )
         self.channel = Channel(len(self.world.names), channel_params, seed=channel_seq)
         self.medium = Medium(
             self.world.truth,

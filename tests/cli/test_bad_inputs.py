@@ -117,6 +117,17 @@ CASES: list[tuple[list[str], list[str]]] = [
     (["trend", "--data", "{tmp}/missing"], ["--data", "does not exist"]),
     (["trend", "--data", "{file}"], ["--data", "not a directory"]),
     (["trend", "--data", "{tmp}"], ["{tmp}"]),
+    # ascent
+    (["ascent", "--algorithm", "magic"], ["--algorithm", "'magic'"]),
+    (["ascent", "--trials", "0"], ["--trials"]),
+    (["ascent", "--distance", "0.1"], ["--distance", "0.2..10 m"]),
+    (["ascent", "--distance", "11"], ["--distance"]),
+    (["ascent", "--timeout-s", "0"], ["--timeout-s"]),
+    (["ascent", "--jobs", "0"], ["--jobs"]),
+    (["ascent", "--antenna-gain-dbi", "-30"], ["--antenna-gain-dbi"]),
+    (["ascent", "--seed", "4294967295", "--trials", "2"], ["--seed", "--trials"]),
+    (["ascent", "--out", "{file}"], ["--out"]),
+    (["ascent", "--seed", "-1"], ["--seed"]),
     # no command, unknown command
     ([], ["<command>"]),
     (["fly"], ["'fly'"]),
@@ -162,7 +173,18 @@ def test_bad_input_is_one_line_naming_the_option(
         assert name not in err
 
 
-_COMMANDS = {"soak", "diagram", "radio", "emulate", "listen", "survey", "field", "trend"}
+_COMMANDS = {
+    "soak",
+    "diagram",
+    "radio",
+    "emulate",
+    "listen",
+    "survey",
+    "field",
+    "trend",
+    "calibrate",
+    "ascent",
+}
 
 
 def test_nothing_is_left_behind_by_a_refused_output(tmp_path: Path) -> None:
