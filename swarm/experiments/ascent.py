@@ -93,8 +93,12 @@ def _paper(target: int, rng: np.random.Generator) -> Behaviour:
     return PaperAscent(target)
 
 
+PAPER_BEACON_PERIOD_S = 0.1
+"""The paper's target beacons at 10 Hz: the lower of the rates its authors' code asks for
+(docs/hardware.md §4.3), so one window of 30 readings takes about 3 s."""
+
 NAVIGATORS: dict[Algorithm, Navigator] = {
-    Algorithm.PAPER: Navigator(_paper, None),
+    Algorithm.PAPER: Navigator(_paper, PAPER_BEACON_PERIOD_S),
 }
 """The ascent navigator of each algorithm."""
 
