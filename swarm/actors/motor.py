@@ -24,7 +24,9 @@ RUNNING     end of the motion       stop (DONE)                                 
 RUNNING     lease expired           stop (LEASE_EXPIRED)                           SETTLING
 RUNNING     Halt                    stop (STOPPED)                                 SETTLING
 RUNNING     PortFailed              stop (FAILED)                                  SETTLING
-SETTLING    settle timer            answer the motion; tell the sampler at rest    IDLE
+SETTLING    answer timer            answer the motion (its ``answer_after_s``)     SETTLING
+SETTLING    settle timer            answer it (if not yet); tell the sampler at    IDLE
+                                    rest
 IDLE,       Halt                    stop (again: harmless)                         same
 SETTLING
 any         shutdown                stop; answer any motion STOPPED; at rest       IDLE
@@ -214,6 +216,8 @@ class _Run:
     status: MotionStatus | None = None
     stopped_s: float = 0.0
     settle_until_s: float = 0.0
+    answer_at_s: float = 0.0
+    answered: bool = False
     fraction: float = 0.0
     refreshes: int = 0
 
@@ -223,7 +227,8 @@ class _Run:
         return min(max((now - self.started_s) / self.run_s, 0.0), 1.0)
 
     def answer(self, settled_s: float) -> Answer:
-        assert self.status is not None
+        assert self.status is not None and not self.answered
+        self.answered = True
         report = MotionReport(
             self.motion_id,
             self.move.motion,
@@ -288,10 +293,13 @@ class MotorCore:
         if run is None:
             return []
         if run.status is not None:
+            actions: list[MotorAction] = []
+            if not run.answered and now >= run.answer_at_s:
+                actions.append(run.answer(now))
             if now < run.settle_until_s:
-                return []
+                return actions
             self._run = None
-            return [run.answer(now), NoteMotion(MotionNotice(stationary=True, time_s=now))]
+            return [*actions, NoteMotion(MotionNotice(stationary=True, time_s=now))]
         end_s = run.started_s + run.run_s
         if now >= end_s and end_s <= run.lease_until_s:
             return self._stop(run, MotionStatus.DONE, now)
@@ -309,7 +317,7 @@ class MotorCore:
         if run is None:
             return None
         if run.status is not None:
-            return run.settle_until_s
+            return run.settle_until_s if run.answered else run.answer_at_s
         return min(run.started_s + run.run_s, run.lease_until_s, run.next_refresh_s)
 
     def shutdown(self, *, now: float) -> list[MotorAction]:
@@ -320,7 +328,8 @@ class MotorCore:
             return actions
         if run.status is None:
             run.status, run.stopped_s, run.fraction = MotionStatus.STOPPED, now, run.progress(now)
-        actions.append(run.answer(now))
+        if not run.answered:
+            actions.append(run.answer(now))
         actions.append(NoteMotion(MotionNotice(stationary=True, time_s=now)))
         return actions
 
@@ -333,7 +342,8 @@ class MotorCore:
             if previous.status is None:
                 previous.status = MotionStatus.PREEMPTED
                 previous.stopped_s, previous.fraction = now, previous.progress(now)
-            actions.append(previous.answer(now))
+            if not previous.answered:
+                actions.append(previous.answer(now))
         duties = self.calibration.motion_duties(move.motion, self.voltage_v)
         run_s = run_time_s(move.motion, duties)
         motion_id = self._next_id
@@ -352,6 +362,8 @@ class MotorCore:
         run.status, run.stopped_s = status, now
         run.fraction = 1.0 if status is MotionStatus.DONE else run.progress(now)
         run.settle_until_s = now + self.settle_s
+        own = run.move.motion.answer_after_s
+        run.answer_at_s = now + (self.settle_s if own is None else min(own, self.settle_s))
         return [StopMotors(), *self.handle_timer(now=now)]
 
     def _duties(self, motion: Motion) -> SetDuties:

@@ -27,6 +27,13 @@ def _finite(name: str, value: float) -> None:
         raise UsageError(f"{name} must be a finite number, got {value!r}")
 
 
+def _answer_after(value: float | None) -> None:
+    if value is not None:
+        _finite("answer_after_s", value)
+        if value < 0:
+            raise UsageError(f"a motion's answer_after_s must be >= 0, got {value}")
+
+
 @dataclass(frozen=True, slots=True)
 class Drive:
     """Drive ``distance_m`` (or for ``duration_s``) at ``speed_m_s`` along an arc.
@@ -40,10 +47,15 @@ class Drive:
     distance_m: float | None = None
     duration_s: float | None = None
     curvature_1_m: float = 0.0
+    answer_after_s: float | None = None
+    """How soon after the stop the motion is answered (None: when the robot is at rest,
+    the motor actor's settle time; never later than that). A behaviour that reads while
+    moving need not wait for the wheels to coast to rest."""
 
     def __post_init__(self) -> None:
         if (self.distance_m is None) == (self.duration_s is None):
             raise UsageError("a Drive needs exactly one of distance_m and duration_s")
+        _answer_after(self.answer_after_s)
         _finite("speed_m_s", self.speed_m_s)
         _finite("curvature_1_m", self.curvature_1_m)
         if self.distance_m is not None:
@@ -82,8 +94,11 @@ class Turn:
 
     angle_rad: float
     rate_rad_s: float = math.radians(164.0)
+    answer_after_s: float | None = None
+    """As :attr:`Drive.answer_after_s`."""
 
     def __post_init__(self) -> None:
+        _answer_after(self.answer_after_s)
         _finite("angle_rad", self.angle_rad)
         _finite("rate_rad_s", self.rate_rad_s)
         if not self.rate_rad_s > 0:

@@ -98,6 +98,30 @@ def test_a_motion_ends_stops_settles_and_is_answered_once() -> None:
     assert core.handle_timer(now=5.0) == []
 
 
+def test_a_motion_may_be_answered_before_the_robot_is_at_rest() -> None:
+    core = MotorCore(CAL, settle_s=0.4)
+    quick = Drive(0.15, distance_m=0.03, answer_after_s=0.1)
+    core.handle(Move(quick, lease_s=10.0, tag="a"), now=0.0)
+    core.handle_timer(now=0.1)
+    assert core.handle_timer(now=0.2) == [StopMotors()]
+    answer_at = core.next_deadline()
+    assert answer_at == pytest.approx(0.3)
+    (report,) = answers(core.handle_timer(now=answer_at))
+    assert report.settled_s == pytest.approx(0.3)
+    assert core.state is MotorState.SETTLING  # the sampler still waits for rest
+    rest_at = core.next_deadline()
+    assert rest_at == pytest.approx(0.6)
+    done = core.handle_timer(now=rest_at)
+    assert answers(done) == []
+    assert notices(done) == [MotionNotice(stationary=True, time_s=rest_at)]
+    # a move in that gap does not answer the first one twice
+    core.handle(Move(quick, lease_s=10.0, tag="b"), now=1.0)
+    core.handle_timer(now=1.1)
+    core.handle_timer(now=1.2)
+    core.handle_timer(now=1.3)
+    assert answers(core.handle(Move(SHORT, lease_s=10.0, tag="c"), now=1.35)) == []
+
+
 def _pair(d: object) -> tuple[float, float]:
     return d.left, d.right  # type: ignore[attr-defined]
 

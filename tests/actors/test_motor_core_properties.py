@@ -36,6 +36,11 @@ class Wait:
 
 motions = st.one_of(
     st.builds(lambda d: Drive(0.2, distance_m=d), st.floats(-1.0, 1.0)),
+    st.builds(
+        lambda d, a: Drive(0.2, distance_m=d, answer_after_s=a),
+        st.floats(-1.0, 1.0),
+        st.floats(0.0, 1.0),
+    ),
     st.builds(lambda t: Drive(-0.1, duration_s=t), st.floats(0.0, 2.0)),
     st.builds(lambda a: Turn(a), st.floats(-3.0, 3.0)),
 )
