@@ -3,13 +3,17 @@
 :class:`FakeWorld` plays every actor a behaviour talks to, in virtual time, on a plane:
 
 - ``Measure``: a window drawn from a seeded RSSI model of the distance from the robot to
-  the sender (:class:`PathLossField`: a log-distance path loss plus Gaussian noise per
-  reading, whole dBm), one reading every ``reading_period_s``; a reading is lost with
-  probability ``reading_loss``, and a sender in ``silent`` sends nothing, so a window can
-  time out with what did arrive, as the sampler's do;
+  the sender (:class:`PathLossField`: a log-distance path loss, an optional ripple along
+  the distance for multipath, plus Gaussian noise per reading, whole dBm), one reading
+  every ``reading_period_s``; a reading is lost with probability ``reading_loss``, and a
+  sender in ``silent`` sends nothing, so a window can time out with what did arrive, as
+  the sampler's do. A window by duration that includes moving readings is drawn when it
+  ends, each reading where the robot was at its time (motions are straight or turns);
 - ``Move``: the motion's ``MotionDone`` (DONE) after its planned time, the robot's pose
   moved as commanded; a newer ``Move`` preempts it and a ``Halt`` stops it (the answer
   then comes at once, with the fraction that ran, and the pose moved by that fraction);
+  with ``arena_m`` the robot stays within ``|x|, |y| <= arena_m`` (held at the wall while
+  the motion runs on and ends DONE, as in the simulated world);
 - ``Send``: a ``CommandResult`` after ``command_s``, ``Completed``, or ``Failed`` when
   ``lose(send)`` says the test loses it;
 - ``Beacons``, ``Report``, ``Finish``: recorded.
@@ -58,13 +62,21 @@ class PathLossField:
     floor_dbm: int = -100
     ceiling_dbm: int = -20
     min_distance_m: float = 0.05
+    ripple_db: float = 0.0
+    ripple_period_m: float = 0.0615
+    """A static ripple ``ripple_db * sin(2 pi d / period)``: half a 2.44 GHz wavelength."""
 
     def mean_dbm(self, distance_m: float) -> float:
         d = max(distance_m, self.min_distance_m)
         return self.ref_dbm - 10 * self.exponent * math.log10(d)
 
+    def distance_m_at(self, level_dbm: float) -> float:
+        """Where the mean falls to ``level_dbm``."""
+        return float(10 ** ((self.ref_dbm - level_dbm) / (10 * self.exponent)))
+
     def reading(self, rng: np.random.Generator, distance_m: float) -> int:
-        value = self.mean_dbm(distance_m) + rng.normal(0.0, self.noise_db)
+        ripple = self.ripple_db * math.sin(2 * math.pi * distance_m / self.ripple_period_m)
+        value = self.mean_dbm(distance_m) + ripple + rng.normal(0.0, self.noise_db)
         return int(np.clip(round(value), self.floor_dbm, self.ceiling_dbm))
 
 
@@ -91,6 +103,9 @@ class _Motion:
     motion: Motion
     motion_id: int
     started_s: float
+    start: Pose | None = None
+    ended_s: float | None = None
+    fraction: float = 1.0
 
 
 @dataclass(order=True, slots=True)
@@ -99,6 +114,7 @@ class _Event:
     seq: int
     item: Input | None = field(compare=False)
     motion_id: int | None = field(compare=False, default=None)
+    pending: _Pending | None = field(compare=False, default=None)
 
 
 class FakeWorld:
@@ -116,6 +132,7 @@ class FakeWorld:
         silent: frozenset[int] = frozenset(),
         command_s: float = 0.05,
         lose: Callable[[Send], bool] | None = None,
+        arena_m: float | None = None,
     ) -> None:
         self.rng = np.random.default_rng(seed)
         self.senders = dict(senders)
@@ -126,6 +143,8 @@ class FakeWorld:
         self.silent = silent
         self.command_s = command_s
         self.lose = lose or (lambda send: False)
+        self.arena_m = arena_m
+        self._track: list[_Motion] = []
         self.now = 0.0
         self.actions: list[tuple[float, Action]] = []
         self.poses: list[Pose] = [pose]
@@ -186,6 +205,10 @@ class FakeWorld:
                 return
             self._end_motion(MotionStatus.DONE, 1.0)
             return
+        if event.pending is not None:
+            event.item = WindowResult(
+                event.pending.measure.tag, self._along_the_path(event.pending)
+            )
         assert event.item is not None
         self.inputs += 1
         self._perform(core.handle(event.item, now=self.now))
@@ -210,7 +233,12 @@ class FakeWorld:
         heapq.heappush(self._events, _Event(at_s, self._seq, item, motion_id))
 
     def _measure(self, m: Measure) -> None:
-        assert m.count is not None
+        if m.count is None:
+            assert m.duration_s is not None
+            self._seq += 1
+            at = self.now + m.duration_s
+            heapq.heappush(self._events, _Event(at, self._seq, None, None, _Pending(m, self.now)))
+            return
         readings: list[int] = []
         times: list[float] = []
         t = self.now
@@ -232,7 +260,8 @@ class FakeWorld:
         if self._motion is not None:
             self._end_motion(MotionStatus.PREEMPTED, None)
         self._motion_ids += 1
-        self._motion = _Motion(move.tag, move.motion, self._motion_ids, self.now)
+        self._motion = _Motion(move.tag, move.motion, self._motion_ids, self.now, self.pose)
+        self._track.append(self._motion)
         self._schedule(self.now + move.motion.planned_s, None, self._motion_ids)
 
     def _end_motion(self, status: MotionStatus, fraction: float | None) -> None:
@@ -242,12 +271,58 @@ class FakeWorld:
         planned = motion.motion.planned_s
         ran = 1.0 if planned == 0 else min(1.0, (self.now - motion.started_s) / planned)
         fraction = ran if fraction is None else fraction
-        self.pose = self.pose.moved(motion.motion, fraction)
+        motion.ended_s, motion.fraction = self.now, fraction
+        self.pose = self._held(self.pose.moved(motion.motion, fraction))
         self.poses.append(self.pose)
         report = MotionReport(
             motion.motion_id, motion.motion, status, motion.started_s, self.now, self.now, fraction
         )
         self._schedule(self.now, MotionDone(motion.tag, report))
+
+    def _held(self, pose: Pose) -> Pose:
+        if self.arena_m is None:
+            return pose
+        a = self.arena_m
+        x, y = min(max(pose.x_m, -a), a), min(max(pose.y_m, -a), a)
+        return Pose(x, y, pose.heading_rad)
+
+    def pose_at(self, t_s: float) -> Pose:
+        """Where the robot was at ``t_s`` (the truth)."""
+        pose = self.poses[0]
+        for m in self._track:
+            if m.started_s > t_s:
+                break
+            assert m.start is not None
+            planned = m.motion.planned_s
+            share = 1.0 if planned == 0 else min(1.0, (t_s - m.started_s) / planned)
+            pose = self._held(m.start.moved(m.motion, min(share, m.fraction)))
+            if m.ended_s is None or t_s <= m.ended_s:
+                break
+        return pose
+
+    def _along_the_path(self, pending: _Pending) -> Window:
+        m = pending.measure
+        assert m.duration_s is not None
+        readings: list[int] = []
+        times: list[float] = []
+        t = pending.at_s + self.reading_period_s
+        while t <= pending.at_s + m.duration_s:
+            if m.sender not in self.silent and self.rng.random() >= self.reading_loss:
+                p = self.pose_at(t)
+                x, y = self.senders[m.sender]
+                readings.append(self.field.reading(self.rng, math.hypot(p.x_m - x, p.y_m - y)))
+                times.append(t)
+            t += self.reading_period_s
+        status = WindowStatus.COMPLETE
+        return Window(
+            m.sender,
+            None,
+            status,
+            tuple(readings),
+            tuple(times),
+            pending.at_s,
+            duration_s=m.duration_s,
+        )
 
     def _send(self, send: Send) -> None:
         seq = len(self.of_type(Send))
@@ -257,6 +332,14 @@ class FakeWorld:
         else:
             outcome = Completed(send.dst, send.kind, seq)
         self._schedule(self.now + self.command_s, CommandResult(send.tag, outcome))
+
+
+@dataclass(frozen=True, slots=True)
+class _Pending:
+    """A window by duration, drawn when it ends."""
+
+    measure: Measure
+    at_s: float
 
 
 B = TypeVar("B", bound=Behaviour)
