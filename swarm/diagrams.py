@@ -151,6 +151,7 @@ def _register_behaviours() -> None:
         ("paper_descent", "Gradient descent, the paper's (§IV.B): lower is better"),
     ):
         register(MachineSpec(name, title, PaperState, paper, PaperState.IDLE))
+    _register_our_descent()
     register(
         MachineSpec(
             "approach",
@@ -158,5 +159,19 @@ def _register_behaviours() -> None:
             ApproachState,
             [row.config() for row in APPROACH_TRANSITIONS],
             ApproachState.IDLE,
+        )
+    )
+
+
+def _register_our_descent() -> None:
+    from swarm.behaviour.descent import DESCENT_TRANSITIONS, DescentState
+
+    register(
+        MachineSpec(
+            "ours_descent",
+            "Gradient descent, ours: spread, keep the link to the reference",
+            DescentState,
+            [row.config() for row in DESCENT_TRANSITIONS],
+            DescentState.IDLE,
         )
     )

@@ -87,6 +87,8 @@ class LocalFit:
     readings: int
     on_a_line: bool
     """True when the readings lie along one line: no gradient across it is known."""
+    at_a_point: bool = False
+    """True when the readings lie at one place: no gradient is known."""
 
     def along(self, heading_rad: float) -> float:
         """The gradient along ``heading_rad``, dB per metre."""
@@ -118,9 +120,10 @@ def local_fit(
         scale = 1.4826 * float(np.median(np.abs(res - np.median(res))))
         cut = _HUBER_K * max(scale, 0.5)
         w = np.minimum(1.0, cut / np.maximum(np.abs(res), 1e-9))
-    spread = np.linalg.eigvalsh(np.cov(np.vstack([dx[inside], dy[inside]]))) if n > 2 else [0]
-    on_a_line = math.sqrt(max(float(spread[0]), 0.0)) < _LINE_SD_M
-    return LocalFit(float(coef[0]), (float(coef[1]), float(coef[2])), n, on_a_line)
+    spread = np.linalg.eigvalsh(np.cov(np.vstack([dx[inside], dy[inside]])))
+    minor, major = (math.sqrt(max(float(v), 0.0)) for v in spread)
+    gradient = (float(coef[1]), float(coef[2]))
+    return LocalFit(float(coef[0]), gradient, n, minor < _LINE_SD_M, major < _LINE_SD_M)
 
 
 def mean_fit(fits: Sequence[LocalFit | None]) -> LocalFit | None:
@@ -136,6 +139,7 @@ def mean_fit(fits: Sequence[LocalFit | None]) -> LocalFit | None:
         ),
         min(f.readings for f in known),
         all(f.on_a_line for f in known),
+        all(f.at_a_point for f in known),
     )
 
 
@@ -144,12 +148,12 @@ def choose_turn(
 ) -> float | None:
     """How far to turn (radians, left positive) for the next leg; None: keep the heading.
 
-    Keep it while the neighbours' gradient along it is below ``keep_slope_db_m`` (or
-    unknown). Otherwise turn down the gradient; when the readings lie on one line, so
-    the gradient across it is unknown, turn a right angle instead (``left`` or right),
-    to learn it on the next leg.
+    Keep it while the neighbours' gradient along it is below ``keep_slope_db_m``, or
+    unknown (no fit, or every reading at one place). Otherwise turn down the gradient;
+    when the readings lie on one line, so the gradient across it is unknown, turn a
+    right angle instead (``left`` or right), to learn it on the next leg.
     """
-    if fit is None or fit.along(heading_rad) < keep_slope_db_m:
+    if fit is None or fit.at_a_point or fit.along(heading_rad) < keep_slope_db_m:
         return None
     if fit.on_a_line:
         return math.pi / 2 if left else -math.pi / 2
