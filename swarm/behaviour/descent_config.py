@@ -54,7 +54,7 @@ class DescentConfig:
     """Keep the heading while the neighbours' gradient along it is below this."""
     progress_db: float = 0.5
     """A leg makes progress when the neighbours' level falls this far below its lowest yet."""
-    max_stalled_legs: int = 8
+    max_stalled_legs: int = 16
     """Consecutive legs without progress before stopping where it is (``stalled``)."""
     max_legs: int = 80
     nudge_m: float = 0.15
