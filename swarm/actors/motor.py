@@ -227,7 +227,8 @@ class _Run:
         return min(max((now - self.started_s) / self.run_s, 0.0), 1.0)
 
     def answer(self, settled_s: float) -> Answer:
-        assert self.status is not None and not self.answered
+        assert self.status is not None
+        assert not self.answered
         self.answered = True
         report = MotionReport(
             self.motion_id,
