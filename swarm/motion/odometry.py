@@ -20,10 +20,16 @@ uncertainty at its start, and with the heading random walk along the leg. The de
 :class:`OdometryNoise` is the simulated floor (:class:`swarm.sim.scene.Floor`) and the
 spread left after calibration (docs/motion.md); these are estimates.
 
-Not modelled: wheel slip, a robot held back by a wall (the estimate keeps going), the
-motor lag (its distance lost spinning up is made up coasting, see
-:mod:`swarm.sim.robot`), and a drive by duration that the battery or top speed made
-slower than commanded. Pure: no I/O, no clock, no randomness.
+*Within* a motion, :func:`motion_share` says how much of it had run by a given time, for
+motors that follow their command with a first-order lag (the simulated robot's,
+:mod:`swarm.sim.robot`): from the report's ``started_s`` and ``stopped_s`` alone. The lag
+changes when the robot moves, not how far: the distance lost spinning up is made up
+coasting, so the endpoint above needs no lag. Fitting RSSI against the heading during a
+spin needs the timing (at 6 rad/s a lag of 0.08 s is 0.48 rad).
+
+Not modelled: wheel slip, a robot held back by a wall (the estimate keeps going), and a
+drive by duration that the battery or top speed made slower than commanded. Pure: no
+I/O, no clock, no randomness (numpy for arrays of times).
 """
 
 from __future__ import annotations
@@ -31,6 +37,9 @@ from __future__ import annotations
 import math
 from collections.abc import Iterable
 from dataclasses import dataclass, replace
+
+import numpy as np
+import numpy.typing as npt
 
 from swarm.errors import UsageError
 from swarm.motion.commands import Drive, Motion, MotionReport, Turn
@@ -41,6 +50,7 @@ __all__ = [
     "PoseEstimate",
     "dead_reckon",
     "displacement",
+    "motion_share",
     "wrap_angle",
 ]
 
@@ -170,3 +180,31 @@ def dead_reckon(
     for report in reports:
         estimate = estimate.integrate(report, noise)
     return estimate
+
+
+def motion_share(
+    times_s: npt.ArrayLike, started_s: float, stopped_s: float, lag_s: float
+) -> npt.NDArray[np.float64]:
+    """The share (0..1) of a motion's displacement covered by each of ``times_s``.
+
+    The motors were commanded from ``started_s`` to ``stopped_s`` and follow the command
+    with a first-order lag of time constant ``lag_s`` (0: none): the speed relaxes toward
+    the command, then coasts down after the stop. The share is 1 only once the coast is
+    over (exactly 1 with no lag), and 0 before the start.
+    """
+    if not (math.isfinite(lag_s) and lag_s >= 0):
+        raise UsageError(f"a motor lag must be finite and >= 0, got {lag_s}")
+    if not stopped_s >= started_s:
+        raise UsageError(f"a motion cannot stop ({stopped_s}) before it starts ({started_s})")
+    t = np.asarray(times_s, dtype=np.float64)
+    on_s = stopped_s - started_s
+    if on_s <= 0:
+        return np.asarray(t >= started_s, dtype=np.float64)
+    running = np.clip(t - started_s, 0.0, on_s)
+    coasting = np.maximum(t - stopped_s, 0.0)
+    if lag_s == 0:
+        return np.asarray(running / on_s, dtype=np.float64)
+    covered = running - lag_s * (1.0 - np.exp(-running / lag_s))
+    speed_at_stop = 1.0 - math.exp(-on_s / lag_s)
+    covered = covered + lag_s * speed_at_stop * (1.0 - np.exp(-coasting / lag_s))
+    return np.asarray(np.clip(covered / on_s, 0.0, 1.0), dtype=np.float64)

@@ -4,9 +4,12 @@
 
 - ``Measure``: a window drawn from a seeded RSSI model of the distance from the robot to
   the sender (:class:`PathLossField`: a log-distance path loss plus Gaussian noise per
-  reading, whole dBm), one reading every ``reading_period_s``; a reading is lost with
-  probability ``reading_loss``, and a sender in ``silent`` sends nothing, so a window can
-  time out with what did arrive, as the sampler's do;
+  reading, whole dBm, and optionally the walker's antenna pattern, a null of
+  ``antenna_null_db`` to its sides), one reading every ``reading_period_s``; a reading is
+  lost with probability ``reading_loss``, and a sender in ``silent`` sends nothing, so a
+  window can time out with what did arrive, as the sampler's do. A window by duration
+  takes every reading of its duration, each at the pose the motion in flight has reached
+  by then (as if it ran to its end: a later halt does not change readings already drawn);
 - ``Move``: the motion's ``MotionDone`` (DONE) after its planned time, the robot's pose
   moved as commanded; a newer ``Move`` preempts it and a ``Halt`` stops it (the answer
   then comes at once, with the fraction that ran, and the pose moved by that fraction);
@@ -58,13 +61,19 @@ class PathLossField:
     floor_dbm: int = -100
     ceiling_dbm: int = -20
     min_distance_m: float = 0.05
+    antenna_null_db: float = 0.0
+    """The walker's pattern: ``-antenna_null_db * sin^2`` of the sender's bearing off
+    its heading."""
 
-    def mean_dbm(self, distance_m: float) -> float:
+    def mean_dbm(self, distance_m: float, relative_bearing_rad: float = 0.0) -> float:
         d = max(distance_m, self.min_distance_m)
-        return self.ref_dbm - 10 * self.exponent * math.log10(d)
+        pattern = self.antenna_null_db * math.sin(relative_bearing_rad) ** 2
+        return self.ref_dbm - 10 * self.exponent * math.log10(d) - pattern
 
-    def reading(self, rng: np.random.Generator, distance_m: float) -> int:
-        value = self.mean_dbm(distance_m) + rng.normal(0.0, self.noise_db)
+    def reading(
+        self, rng: np.random.Generator, distance_m: float, relative_bearing_rad: float = 0.0
+    ) -> int:
+        value = self.mean_dbm(distance_m, relative_bearing_rad) + rng.normal(0.0, self.noise_db)
         return int(np.clip(round(value), self.floor_dbm, self.ceiling_dbm))
 
 
@@ -210,7 +219,9 @@ class FakeWorld:
         heapq.heappush(self._events, _Event(at_s, self._seq, item, motion_id))
 
     def _measure(self, m: Measure) -> None:
-        assert m.count is not None
+        if m.count is None:
+            self._measure_duration(m)
+            return
         readings: list[int] = []
         times: list[float] = []
         t = self.now
@@ -227,6 +238,44 @@ class FakeWorld:
         at = times[-1] if complete else self.now + m.timeout_s
         window = Window(m.sender, m.count, status, tuple(readings), tuple(times), self.now)
         self._schedule(at, WindowResult(m.tag, window))
+
+    def _measure_duration(self, m: Measure) -> None:
+        assert m.duration_s is not None
+        readings: list[int] = []
+        times: list[float] = []
+        motions: list[int | None] = []
+        x, y = self.senders[m.sender]
+        t = self.now + self.reading_period_s
+        while t <= self.now + m.duration_s:
+            pose, moving = self._pose_at(t)
+            if m.sender not in self.silent and self.rng.random() >= self.reading_loss:
+                d = math.hypot(x - pose.x_m, y - pose.y_m)
+                relative = math.atan2(y - pose.y_m, x - pose.x_m) - pose.heading_rad
+                readings.append(self.field.reading(self.rng, d, relative))
+                times.append(t)
+                motions.append(moving)
+            t += self.reading_period_s
+        window = Window(
+            m.sender,
+            None,
+            WindowStatus.COMPLETE,
+            tuple(readings),
+            tuple(times),
+            self.now,
+            tuple(motions),
+            m.duration_s,
+        )
+        self._schedule(self.now + m.duration_s, WindowResult(m.tag, window))
+
+    def _pose_at(self, t: float) -> tuple[Pose, int | None]:
+        """The pose at ``t`` if the motion in flight runs to its end, and its id (moving)."""
+        motion = self._motion
+        if motion is None:
+            return self.pose, None
+        planned = motion.motion.planned_s
+        ran = (t - motion.started_s) / planned if planned > 0 else 1.0
+        moving = motion.motion_id if ran < 1.0 else None
+        return self.pose.moved(motion.motion, min(max(ran, 0.0), 1.0)), moving
 
     def _move(self, move: Move) -> None:
         if self._motion is not None:

@@ -8,8 +8,9 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
+from swarm.errors import UsageError
 from swarm.motion.commands import Drive, MotionReport, MotionStatus, Turn
-from swarm.motion.odometry import ORIGIN, PoseEstimate, dead_reckon, displacement
+from swarm.motion.odometry import ORIGIN, PoseEstimate, dead_reckon, displacement, motion_share
 from tests.helpers.errors import raises_usage_error
 
 
@@ -85,3 +86,33 @@ def test_relative_gives_distance_and_bearing() -> None:
 def test_a_fraction_outside_zero_to_one_is_misuse() -> None:
     with raises_usage_error("fraction"):
         ORIGIN.advance(Turn(1.0), 1.5)
+
+
+def test_motion_share_without_lag_is_the_time_share() -> None:
+    share = motion_share([-1.0, 0.0, 0.5, 1.0, 3.0], 0.0, 1.0, 0.0)
+    assert share.tolist() == [0.0, 0.0, 0.5, 1.0, 1.0]
+
+
+def test_motion_share_with_a_lag_trails_then_catches_up() -> None:
+    lag = 0.08
+    share = motion_share([0.5, 1.0, 1.0 + 10 * lag], 0.0, 1.0, lag)
+    assert share[0] == pytest.approx((0.5 - lag * (1 - math.exp(-0.5 / lag))) / 1.0)
+    assert share[1] == pytest.approx(1.0 - lag, abs=1e-3)  # a lag behind at the stop
+    assert share[2] == pytest.approx(1.0, abs=1e-4)  # the coast makes it up
+
+
+def test_motion_share_matches_a_small_step_integration() -> None:
+    lag, dt = 0.08, 1e-5
+    speed = covered = 0.0
+    for i in range(int(0.6 / dt)):
+        command = 1.0 if 0.1 <= i * dt < 0.4 else 0.0
+        covered += speed * dt
+        speed += (command - speed) * dt / lag
+    assert motion_share([0.6], 0.1, 0.4, lag)[0] == pytest.approx(covered / 0.3, abs=1e-3)
+
+
+def test_motion_share_rejects_misuse() -> None:
+    with pytest.raises(UsageError):
+        motion_share([0.0], 1.0, 0.5, 0.0)
+    with pytest.raises(UsageError):
+        motion_share([0.0], 0.0, 1.0, -0.1)
