@@ -22,7 +22,7 @@ __all__ = ["ascent_approach", "ascent_navigator", "beacon_period_s"]
 def ascent_navigator(algorithm: Algorithm, target: int, *, seed: int = 0) -> Behaviour:
     """The ascent navigator of ``algorithm`` toward ``target``, with its defaults."""
     if algorithm is Algorithm.OURS:
-        return ours_ascent(target, seed=seed)
+        return ours_ascent(target, seed)
     return PaperAscent(target)
 
 

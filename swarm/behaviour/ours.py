@@ -395,13 +395,14 @@ def _leg(decision: Decision) -> tuple[float, float]:
 
 def ours_ascent(
     target: int,
-    *,
     seed: int | np.random.Generator,
+    *,
     config: OursConfig = OURS_CONFIG,
     name: str = "ours_ascent",
 ) -> OursAscent:
     """Our ascent to ``target``, its filter's randomness from ``seed`` (an int seeds a
-    fresh ``numpy.random.default_rng``; a Generator is used as it is)."""
+    fresh ``numpy.random.default_rng``; a Generator is used as it is). Positional
+    ``(target, rng)`` is the signature of ``swarm.experiments.ascent.Navigator.make``."""
     rng = seed if isinstance(seed, np.random.Generator) else np.random.default_rng(seed)
     return OursAscent(target, rng=rng, config=config, name=name)
 
