@@ -143,6 +143,7 @@ def _register_builtin() -> None:
 
 def _register_behaviours() -> None:
     from swarm.behaviour.approach import APPROACH_TRANSITIONS, ApproachState
+    from swarm.behaviour.ours import OURS_TRANSITIONS, OursState
     from swarm.behaviour.paper import PAPER_TRANSITIONS, PaperState
 
     paper = [row.config() for row in PAPER_TRANSITIONS]
@@ -151,6 +152,15 @@ def _register_behaviours() -> None:
         ("paper_descent", "Gradient descent, the paper's (§IV.B): lower is better"),
     ):
         register(MachineSpec(name, title, PaperState, paper, PaperState.IDLE))
+    register(
+        MachineSpec(
+            "ours_ascent",
+            "Our ascent: spin, fit the antenna axis, close in on the estimate",
+            OursState,
+            [row.config() for row in OURS_TRANSITIONS],
+            OursState.IDLE,
+        )
+    )
     register(
         MachineSpec(
             "approach",

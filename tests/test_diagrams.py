@@ -9,6 +9,7 @@ import pytest
 
 from swarm import diagrams
 from swarm.behaviour.approach import APPROACH_TRANSITIONS, Approach
+from swarm.behaviour.ours import OURS_TRANSITIONS, ours_ascent
 from swarm.behaviour.paper import PAPER_TRANSITIONS, PaperAscent, PaperDescent
 from swarm.errors import ConfigError
 from swarm.protocol.cycle import INITIATOR_TRANSITIONS, RESPONDER_TRANSITIONS
@@ -40,13 +41,19 @@ def test_every_trigger_of_the_tables_is_drawn() -> None:
 BEHAVIOUR_TABLES = {
     "paper_ascent": PAPER_TRANSITIONS,
     "paper_descent": PAPER_TRANSITIONS,
+    "ours_ascent": OURS_TRANSITIONS,
     "approach": APPROACH_TRANSITIONS,
 }
 
 
 def test_every_behaviour_machine_is_drawn_under_its_own_name() -> None:
     specs = {spec.name: spec for spec in diagrams.registered()}
-    machines = [PaperAscent(1), PaperDescent([1, 2]), Approach(1, PaperAscent(1))]
+    machines = [
+        PaperAscent(1),
+        PaperDescent([1, 2]),
+        ours_ascent(1, 0),
+        Approach(1, PaperAscent(1)),
+    ]
     assert {m.name for m in machines} == set(BEHAVIOUR_TABLES)
     for m in machines:
         spec = specs[m.name]

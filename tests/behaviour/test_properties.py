@@ -26,6 +26,7 @@ any input. After every step:
 from __future__ import annotations
 
 import dataclasses
+import math
 import random
 from collections.abc import Callable, Hashable, Sequence
 from typing import TypeVar
@@ -35,6 +36,7 @@ from hypothesis import event, given, settings
 from hypothesis import strategies as st
 
 from swarm.behaviour.approach import Approach
+from swarm.behaviour.bearing_filter import FilterNoise
 from swarm.behaviour.io import (
     Action,
     Behaviour,
@@ -48,6 +50,7 @@ from swarm.behaviour.io import (
     Start,
 )
 from swarm.behaviour.measure import WindowPolicy
+from swarm.behaviour.ours import OURS_CONFIG, OursAscent, ours_ascent
 from swarm.behaviour.paper import ASCENT_CONFIG, DESCENT_CONFIG, PaperAscent, PaperDescent
 from swarm.motion.commands import MotionDone, MotionReport, MotionStatus
 from swarm.protocol.events import CommandResult, Completed, Delivered, Failed
@@ -76,6 +79,26 @@ def descent() -> PaperDescent:
 
 def approach() -> Approach:
     return Approach(1, ascent(), command_attempts=2, command_timeout_s=4.0)
+
+
+OURS_SMALL = dataclasses.replace(
+    OURS_CONFIG,
+    max_spins=6,
+    max_motion_faults=2,
+    max_blind_spins=3,
+    motion_margin_s=2.0,
+    halt_wait_s=2.0,
+    answer_margin_s=1.0,
+    filter=FilterNoise(particles=200),
+)
+
+
+def ours() -> OursAscent:
+    return ours_ascent(1, 0, config=OURS_SMALL)
+
+
+def ours_approach() -> Approach:
+    return Approach(1, ours(), command_attempts=2, command_timeout_s=4.0)
 
 
 class Adversary:
@@ -216,7 +239,8 @@ class Adversary:
         self.take(self.core.handle(item, now=self.now))
 
     def window(self, m: Measure) -> WindowResult:
-        assert m.count is not None
+        if m.count is None:
+            return self.spin_window(m)
         n = self.pick([m.count], [0, 1, 10, m.count - 1])
         level = self.draw(st.sampled_from(self.levels))
         spread = self.draw(st.sampled_from([0, 2, 9]))
@@ -231,6 +255,27 @@ class Adversary:
         event(f"window: {status.name}, {n} readings")
         times = tuple(self.now for _ in range(n))
         return WindowResult(m.tag, Window(m.sender, m.count, status, readings, times, 0.0, motions))
+
+    def spin_window(self, m: Measure) -> WindowResult:
+        """A window by duration: a pattern toward a drawn bearing, or noise, or too few."""
+        assert m.duration_s is not None
+        n = self.pick([50], [0, 5, 14, 200])
+        bearing = self.draw(st.sampled_from([None, 0.0, 0.8, -1.3]))
+        assert isinstance(n, int)
+        rng = random.Random(n)
+        times = tuple(self.now - m.duration_s + m.duration_s * i / max(n, 1) for i in range(n))
+        level = self.draw(st.sampled_from(self.levels))
+        assert isinstance(level, int)
+        readings = tuple(
+            level
+            - (0 if bearing is None else round(6 * math.sin(bearing - 6.0 * (t - times[0])) ** 2))
+            - rng.randint(0, 2)
+            for t in times
+        )
+        event(f"spin window: {n} readings, bearing {bearing}")
+        motions = tuple(7 for _ in range(n))
+        window = Window(m.sender, None, WindowStatus.COMPLETE, readings, times, 0.0, motions)
+        return WindowResult(m.tag, window)
 
     def motion(self, move: Move) -> MotionDone:
         done, faults = [MotionStatus.DONE], [s for s in MotionStatus if s is not MotionStatus.DONE]
@@ -277,12 +322,14 @@ DOWN = [*range(-48, -28, 1), -65]
         pytest.param(ascent, NAVIGATOR_ACTIONS, UP, id="paper_ascent"),
         pytest.param(descent, NAVIGATOR_ACTIONS, DOWN, id="paper_descent"),
         pytest.param(approach, APPROACH_ACTIONS, UP, id="approach"),
+        pytest.param(ours, NAVIGATOR_ACTIONS, UP, id="ours_ascent"),
+        pytest.param(ours_approach, APPROACH_ACTIONS, UP, id="ours_approach"),
     ],
 )
 @settings(max_examples=EXAMPLES)
 @given(data=st.data())
 def test_safe_and_finished_within_the_budget_whatever_the_world_says(
-    make: Callable[[], PaperAscent | PaperDescent | Approach],
+    make: Callable[[], PaperAscent | PaperDescent | Approach | OursAscent],
     kinds: tuple[type, ...],
     levels: list[int],
     data: st.DataObject,
@@ -301,3 +348,4 @@ def test_the_budgets_are_what_the_docstrings_say() -> None:
     assert a.input_budget == 1 + 2 * reading + 3 * (2 * reading + 8)
     assert descent().input_budget == 1 + 4 * reading + 3 * (4 * reading + 8)
     assert approach().input_budget == 3 * 2 + a.input_budget
+    assert ours().input_budget == 1 + 7 * 6
