@@ -12,7 +12,12 @@ machine built from a table (:mod:`swarm.machines`), and the behaviour actor
 - :mod:`swarm.behaviour.measure`: one reading at one place (max of a window per sender).
 - :mod:`swarm.behaviour.paper`: the seed paper's gradient ascent and descent
   (:mod:`swarm.behaviour.paper_config`: their parameters).
+- :mod:`swarm.behaviour.ours`: our ascent, by the walker's antenna pattern
+  (:mod:`swarm.behaviour.spin_fit`: the axis of one spin; :mod:`swarm.behaviour.bearing_filter`:
+  the particle filter of the target; :mod:`swarm.behaviour.ours_plan`: the next leg;
+  :mod:`swarm.behaviour.ours_config`: the parameters).
 - :mod:`swarm.behaviour.approach`: beacons on, navigate, arrival, beacons off.
+- :mod:`swarm.behaviour.navigators`: the ascent of each algorithm, picked by the enum.
 
 docs/behaviour.md describes them.
 """
