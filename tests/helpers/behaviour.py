@@ -4,11 +4,13 @@
 
 - ``Measure``: a window drawn from a seeded RSSI model of the distance from the robot to
   the sender (:class:`PathLossField`: a log-distance path loss, an optional ripple along
-  the distance for multipath, plus Gaussian noise per reading, whole dBm), one reading
-  every ``reading_period_s``; a reading is lost with probability ``reading_loss``, and a
-  sender in ``silent`` sends nothing, so a window can time out with what did arrive, as
-  the sampler's do. A window by duration that includes moving readings is drawn when it
-  ends, each reading where the robot was at its time (motions are straight or turns);
+  the distance for multipath, optionally the walker's antenna pattern, a null of
+  ``antenna_null_db`` to its sides, plus Gaussian noise per reading, whole dBm), one
+  reading every ``reading_period_s``; a reading is lost with probability
+  ``reading_loss``, and a sender in ``silent`` sends nothing, so a window can time out
+  with what did arrive, as the sampler's do. A window by duration that includes moving
+  readings is drawn when it ends, each reading where the robot was at its time (motions
+  are straight or turns) and tagged with the motion then running;
 - ``Move``: the motion's ``MotionDone`` (DONE) after its planned time, the robot's pose
   moved as commanded; a newer ``Move`` preempts it and a ``Halt`` stops it (the answer
   then comes at once, with the fraction that ran, and the pose moved by that fraction);
@@ -65,18 +67,25 @@ class PathLossField:
     ripple_db: float = 0.0
     ripple_period_m: float = 0.0615
     """A static ripple ``ripple_db * sin(2 pi d / period)``: half a 2.44 GHz wavelength."""
+    antenna_null_db: float = 0.0
+    """The walker's pattern: ``-antenna_null_db * sin^2`` of the sender's bearing off
+    its heading."""
 
-    def mean_dbm(self, distance_m: float) -> float:
+    def mean_dbm(self, distance_m: float, relative_bearing_rad: float = 0.0) -> float:
         d = max(distance_m, self.min_distance_m)
-        return self.ref_dbm - 10 * self.exponent * math.log10(d)
+        pattern = self.antenna_null_db * math.sin(relative_bearing_rad) ** 2
+        return self.ref_dbm - 10 * self.exponent * math.log10(d) - pattern
 
     def distance_m_at(self, level_dbm: float) -> float:
         """Where the mean falls to ``level_dbm``."""
         return float(10 ** ((self.ref_dbm - level_dbm) / (10 * self.exponent)))
 
-    def reading(self, rng: np.random.Generator, distance_m: float) -> int:
+    def reading(
+        self, rng: np.random.Generator, distance_m: float, relative_bearing_rad: float = 0.0
+    ) -> int:
         ripple = self.ripple_db * math.sin(2 * math.pi * distance_m / self.ripple_period_m)
-        value = self.mean_dbm(distance_m) + ripple + rng.normal(0.0, self.noise_db)
+        mean = self.mean_dbm(distance_m, relative_bearing_rad)
+        value = mean + ripple + rng.normal(0.0, self.noise_db)
         return int(np.clip(round(value), self.floor_dbm, self.ceiling_dbm))
 
 
@@ -305,13 +314,17 @@ class FakeWorld:
         assert m.duration_s is not None
         readings: list[int] = []
         times: list[float] = []
+        motions: list[int | None] = []
+        x, y = self.senders[m.sender]
         t = pending.at_s + self.reading_period_s
         while t <= pending.at_s + m.duration_s:
             if m.sender not in self.silent and self.rng.random() >= self.reading_loss:
                 p = self.pose_at(t)
-                x, y = self.senders[m.sender]
-                readings.append(self.field.reading(self.rng, math.hypot(p.x_m - x, p.y_m - y)))
+                relative = math.atan2(y - p.y_m, x - p.x_m) - p.heading_rad
+                d = math.hypot(p.x_m - x, p.y_m - y)
+                readings.append(self.field.reading(self.rng, d, relative))
                 times.append(t)
+                motions.append(self._moving_at(t))
             t += self.reading_period_s
         status = WindowStatus.COMPLETE
         return Window(
@@ -321,8 +334,17 @@ class FakeWorld:
             tuple(readings),
             tuple(times),
             pending.at_s,
-            duration_s=m.duration_s,
+            tuple(motions),
+            m.duration_s,
         )
+
+    def _moving_at(self, t_s: float) -> int | None:
+        """The id of the motion that had the wheels turning at ``t_s``, if any."""
+        for m in self._track:
+            end_s = m.ended_s if m.ended_s is not None else m.started_s + m.motion.planned_s
+            if m.started_s <= t_s < end_s:
+                return m.motion_id
+        return None
 
     def _send(self, send: Send) -> None:
         seq = len(self.of_type(Send))
