@@ -189,7 +189,7 @@ class OursAscent(MachineBehaviour[OursState, OursTrigger, OursStep]):
         self.spins += 1
         angle = self._spin_sign * c.spin_angle_rad
         self._spin_sign = -self._spin_sign
-        self._move(Turn(angle, c.spin_rate_rad_s), inp.now)
+        self._move(Turn(angle, c.spin_rate_rad_s, answer_after_s=c.spin_answer_s), inp.now)
         duration = c.spin_s + c.spin_tail_s
         self._window_tag = self._tag("spin")
         self._window_deadline = inp.now + duration + c.answer_margin_s
@@ -208,7 +208,8 @@ class OursAscent(MachineBehaviour[OursState, OursTrigger, OursStep]):
     def _turn_first(self, inp: OursStep) -> None:
         assert inp.decision is not None
         self._leg = _leg(inp.decision)
-        self._move(Turn(self._leg[0], self.config.turn_rate_rad_s), inp.now)
+        c = self.config
+        self._move(Turn(self._leg[0], c.turn_rate_rad_s, answer_after_s=c.move_answer_s), inp.now)
 
     def _plan_and_drive(self, inp: OursStep) -> None:
         assert inp.decision is not None
@@ -217,7 +218,9 @@ class OursAscent(MachineBehaviour[OursState, OursTrigger, OursStep]):
 
     def _drive(self, inp: OursStep) -> None:
         self.legs += 1
-        self._move(Drive(self.config.speed_m_s, distance_m=self._leg[1]), inp.now)
+        c = self.config
+        drive = Drive(c.speed_m_s, distance_m=self._leg[1], answer_after_s=c.move_answer_s)
+        self._move(drive, inp.now)
 
     def _after_fault(self, inp: OursStep) -> None:
         self.faults += 1
@@ -401,8 +404,8 @@ def ours_ascent(
     name: str = "ours_ascent",
 ) -> OursAscent:
     """Our ascent to ``target``, its filter's randomness from ``seed`` (an int seeds a
-    fresh ``numpy.random.default_rng``; a Generator is used as it is). Positional
-    ``(target, rng)`` is the signature of ``swarm.experiments.ascent.Navigator.make``."""
+    fresh ``numpy.random.default_rng``; a Generator is used as it is).
+    """
     rng = seed if isinstance(seed, np.random.Generator) else np.random.default_rng(seed)
     return OursAscent(target, rng=rng, config=config, name=name)
 

@@ -44,6 +44,8 @@ _POSITIVE = (
     "min_significance",
 )
 _NON_NEGATIVE = (
+    "spin_answer_s",
+    "move_answer_s",
     "arrive_low_m",
     "spin_extra_sd_rad",
     "motor_lag_s",
@@ -70,6 +72,11 @@ class OursConfig:
     speed_m_s: float = 0.4
     spin_tail_s: float = 0.2
     """The spin's window lasts the spin's planned time plus this (the coast)."""
+    spin_answer_s: float = 0.15
+    move_answer_s: float = 0.1
+    """How soon after a spin's (a turn's, a leg's) stop the motor actor answers it
+    (``answer_after_s``): ours reads while moving and its dead reckoning carries the
+    coast, so it need not wait for the robot to be at rest (the prototype's values)."""
     min_turn_rad: float = math.radians(2.0)
     """A leg whose heading is within this of the walker's drives without a turn first."""
     # The fit.

@@ -13,7 +13,7 @@ from swarm.cli.argtypes import MAX_SEED, integer_in, non_empty_path, positive_fl
 from swarm.cli.console import Column, Table, print_table, progress
 from swarm.cli.outputs import check_writable
 from swarm.errors import ConfigError, UsageError
-from swarm.experiments.ascent import NAVIGATORS, AscentConfig, AscentRun, AscentSetup, run_trial
+from swarm.experiments.ascent import AscentConfig, AscentRun, AscentSetup, run_trial
 from swarm.experiments.ascent_plot import plot_ascent
 from swarm.experiments.ascent_results import TrialResult, summarize, write_results
 from swarm.experiments.trials import default_jobs, run_trials
@@ -68,8 +68,8 @@ def register(sub: Any) -> None:
     default = AscentConfig()
     add(
         "--algorithm",
-        choices=[a.value for a in NAVIGATORS],
-        default=Algorithm.PAPER.value if Algorithm.OURS not in NAVIGATORS else Algorithm.OURS.value,
+        choices=[a.value for a in Algorithm],
+        default=Algorithm.OURS.value,
         help="paper: the seed paper's gradient ascent, as its authors' code ran it; "
         "ours: this project's (default: %(default)s)",
     )

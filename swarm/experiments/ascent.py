@@ -15,8 +15,9 @@ One trial (:func:`run_trial`), for seed ``s``:
 - **The bots.** Both run their whole stack, built by :mod:`swarm.bot`: radio on an
   emulated XBee, protocol, sampler, beacon controller, motor actor on the world's robot.
   The walker's behaviour is an :class:`~swarm.behaviour.approach.Approach` of the target
-  with the algorithm's navigator: it asks the target to beacon (TRANSMIT_START, with the
-  algorithm's beacon period), navigates, tells it ARRIVAL and TRANSMIT_STOP.
+  with the algorithm's navigator (:mod:`swarm.behaviour.navigators`): it asks the target
+  to beacon (TRANSMIT_START, with the algorithm's beacon period), navigates, tells it
+  ARRIVAL and TRANSMIT_STOP.
 - **The end.** The walker's first ARRIVED report is its arrival claim (its time is the
   trial's ``duration_s``); the trial ends when the behaviour finishes or ``timeout_s``
   after it started. Then the robots' true distance is read from the world's ground
@@ -33,7 +34,6 @@ from __future__ import annotations
 
 import asyncio
 import math
-from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -41,9 +41,8 @@ import numpy as np
 from swarm.actors import vtime
 from swarm.actors.radio_config import RadioConfig
 from swarm.behaviour.algorithms import Algorithm
-from swarm.behaviour.approach import Approach
 from swarm.behaviour.io import Behaviour, Finish, Report, ReportKind
-from swarm.behaviour.paper import PaperAscent
+from swarm.behaviour.navigators import ascent_approach
 from swarm.bot import BotSpec, Site, build_bots, running
 from swarm.calibrate import calibrate
 from swarm.calibrate_stations import simulated_robot, simulated_station
@@ -59,13 +58,11 @@ from swarm.sim.world import WorldConfig
 from swarm.testing import collect
 
 __all__ = [
-    "NAVIGATORS",
     "TARGET",
     "WALKER",
     "AscentConfig",
     "AscentRun",
     "AscentSetup",
-    "Navigator",
     "TrialTrace",
     "run_trial",
     "trial_geometry",
@@ -78,29 +75,6 @@ WALL_MARGIN_M = 2.0
 """How near a wall the target and the walker may start."""
 
 TRACE_PERIOD_S = 0.2
-
-
-@dataclass(frozen=True, slots=True)
-class Navigator:
-    """How an algorithm navigates to a target: its navigator, and the beacon period it
-    asks the target for (None: the radio's default)."""
-
-    make: Callable[[int, np.random.Generator], Behaviour]
-    beacon_period_s: float | None
-
-
-def _paper(target: int, rng: np.random.Generator) -> Behaviour:
-    return PaperAscent(target)
-
-
-PAPER_BEACON_PERIOD_S = 0.1
-"""The paper's target beacons at 10 Hz: the lower of the rates its authors' code asks for
-(docs/hardware.md §4.3), so one window of 30 readings takes about 3 s."""
-
-NAVIGATORS: dict[Algorithm, Navigator] = {
-    Algorithm.PAPER: Navigator(_paper, PAPER_BEACON_PERIOD_S),
-}
-"""The ascent navigator of each algorithm."""
 
 
 @dataclass(frozen=True, slots=True)
@@ -204,14 +178,10 @@ def _world(setup: AscentSetup) -> SimWorld:
 
 def _specs(setup: AscentSetup, sim: SimWorld, calibration: Calibration) -> list[BotSpec]:
     cfg = setup.config
-    navigator = NAVIGATORS.get(cfg.algorithm)
-    if navigator is None:
-        raise UsageError(f"no ascent navigator for algorithm {cfg.algorithm.value!r} yet")
-    rng = np.random.default_rng(np.random.SeedSequence([setup.seed, WALKER, 0xB0]))
+    seed = int(np.random.SeedSequence([setup.seed, WALKER, 0xB0]).generate_state(1)[0])
 
     def approach(spec: BotSpec) -> Behaviour:
-        nav = navigator.make(TARGET, rng)
-        return Approach(TARGET, nav, beacon_period_s=navigator.beacon_period_s)
+        return ascent_approach(spec.algorithm, TARGET, seed=seed)
 
     return [
         BotSpec(TARGET, sim.url("target"), motor_url="sim://target", name="target"),

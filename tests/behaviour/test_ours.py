@@ -97,7 +97,7 @@ def test_it_starts_with_a_spin_and_a_window_that_covers_it() -> None:
     move, measure = walk.start()
     assert isinstance(move, Move)
     assert isinstance(measure, Measure)
-    assert move.motion == Turn(math.pi, 6.0)
+    assert move.motion == Turn(math.pi, 6.0, answer_after_s=0.15)
     assert measure.sender == TARGET
     assert measure.count is None
     assert measure.include_moving
@@ -133,7 +133,7 @@ def test_the_first_bearing_asks_for_a_sideways_step_and_spins_alternate() -> Non
     assert walk.core.state is OursState.DRIVING
     spin, _ = walk.finish_motion()
     assert isinstance(spin, Move)
-    assert spin.motion == Turn(-math.pi, 6.0)
+    assert spin.motion == Turn(-math.pi, 6.0, answer_after_s=0.15)
 
 
 def test_a_spin_without_a_pattern_is_blind_and_blindness_has_a_budget() -> None:
@@ -225,7 +225,7 @@ def test_the_factories_pick_by_algorithm() -> None:
     assert isinstance(ascent_navigator(Algorithm.OURS, TARGET, seed=1), OursAscent)
     assert isinstance(ascent_navigator(Algorithm.PAPER, TARGET), PaperAscent)
     assert beacon_period_s(Algorithm.OURS) == 0.01
-    assert beacon_period_s(Algorithm.PAPER) is None
+    assert beacon_period_s(Algorithm.PAPER) == 0.1
     assert ascent_approach(Algorithm.OURS, TARGET, seed=1).nav.core.name == "ours_ascent"
 
 
