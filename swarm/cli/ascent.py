@@ -103,6 +103,14 @@ def register(sub: Any) -> None:
         "data read about -6 dBi (default: %(default)s)",
     )
     add(
+        "--antenna-null-db",
+        type=real_in(0.0, 20.0, unit=" dB"),
+        default=default.antenna_null_db,
+        help="how much weaker each antenna receives to its sides than ahead, the "
+        "simulator's estimate of the Zumy's pattern; our ascent takes its bearings from it "
+        "(default: %(default)s)",
+    )
+    add(
         "--out",
         type=non_empty_path,
         default=Path("out/ascent"),
@@ -143,6 +151,7 @@ def run(args: argparse.Namespace) -> int:
             distance_m=args.distance,
             timeout_s=args.timeout_s,
             antenna_gain_dbi=args.antenna_gain_dbi,
+            antenna_null_db=args.antenna_null_db,
         )
     except UsageError as exc:
         raise ConfigError(str(exc)) from exc
@@ -165,12 +174,14 @@ def run(args: argparse.Namespace) -> int:
         results, timeout_s=config.timeout_s, distance_m=config.distance_m, wall_s=wall_s
     )
     summary["antenna_gain_dbi"] = config.antenna_gain_dbi
+    summary["antenna_null_db"] = config.antenna_null_db
     summary["seed"] = args.seed
     csv_path = write_results(out, results)
     last = args.seed + len(results) - 1
     title = (
         f"ascent, {config.algorithm.value}: {len(results)} trials from {config.distance_m:g} m, "
-        f"antennas {config.antenna_gain_dbi:g} dBi, seeds {args.seed}..{last}"
+        f"antennas {config.antenna_gain_dbi:g} dBi (null {config.antenna_null_db:g} dB), "
+        f"seeds {args.seed}..{last}"
     )
     plot_ascent(out / "ascent.png", runs, title=title, timeout_s=config.timeout_s)
     if args.json:

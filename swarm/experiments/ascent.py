@@ -4,8 +4,9 @@ One trial (:func:`run_trial`), for seed ``s``:
 
 - **The world.** A fresh :class:`~swarm.sim.simworld.SimWorld` of seed ``s``: an empty
   square arena (14 m by default, so walls rarely matter at a few metres), the calibrated
-  channel (``antenna_gain_dbi`` shifts its absolute level), two robots drawn with their
-  built-in mismatch (:func:`~swarm.calibrate_stations.simulated_robot`).
+  channel (``antenna_gain_dbi`` shifts its absolute level, ``antenna_null_db`` sets how
+  much weaker the antennas receive to their sides), two robots drawn with their built-in
+  mismatch (:func:`~swarm.calibrate_stations.simulated_robot`).
 - **The geometry** (:func:`trial_geometry`). The target at a random place and heading, at
   least 2 m from every wall; the walker ``distance_m`` away from it at a random bearing,
   with a random heading. Multipath therefore differs from trial to trial.
@@ -85,6 +86,8 @@ class AscentConfig:
     distance_m: float = 1.0
     timeout_s: float = 1200.0
     antenna_gain_dbi: float = 0.0
+    antenna_null_db: float = ChannelParams().antenna_null_depth_db
+    """How much weaker an antenna receives to its sides than ahead (the simulated pattern)."""
     arena_m: float = 14.0
     calibrate: bool = True
     """Calibrate the walker before the trial (else it runs on the nominal calibration)."""
@@ -170,7 +173,9 @@ def _world(setup: AscentSetup) -> SimWorld:
     return SimWorld(
         scene,
         seed=setup.seed,
-        channel_params=ChannelParams(antenna_gain_dbi=cfg.antenna_gain_dbi),
+        channel_params=ChannelParams(
+            antenna_gain_dbi=cfg.antenna_gain_dbi, antenna_null_depth_db=cfg.antenna_null_db
+        ),
         world_config=WorldConfig(trace_period_s=TRACE_PERIOD_S if setup.trace else None),
         robot_params=[simulated_robot(setup.seed, TARGET), simulated_robot(setup.seed, WALKER)],
     )

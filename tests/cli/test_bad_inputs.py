@@ -128,6 +128,7 @@ CASES: list[tuple[list[str], list[str]]] = [
     (["ascent", "--seed", "4294967295", "--trials", "2"], ["--seed", "--trials"]),
     (["ascent", "--out", "{file}"], ["--out"]),
     (["ascent", "--seed", "-1"], ["--seed"]),
+    (["ascent", "--antenna-null-db", "-1"], ["--antenna-null-db"]),
     # no command, unknown command
     ([], ["<command>"]),
     (["fly"], ["'fly'"]),
