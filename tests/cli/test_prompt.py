@@ -17,6 +17,7 @@ import pytest
 
 from swarm.cli.prompt import Prompter
 from swarm.errors import InputEnded
+from tests.helpers.signals import sigint_default
 
 WAIT_S = 30.0  # a hang guard only: every wait below ends on an event, not on time
 
@@ -92,7 +93,12 @@ def test_one_ctrl_c_ends_the_wait(stdin: str) -> None:
         child_stdin: int = slave
     else:
         child_stdin = subprocess.PIPE
-    proc = subprocess.Popen([sys.executable, "-c", _ASK], stdin=child_stdin, stdout=subprocess.PIPE)
+    proc = subprocess.Popen(
+        [sys.executable, "-c", _ASK],
+        stdin=child_stdin,
+        stdout=subprocess.PIPE,
+        preexec_fn=sigint_default,
+    )
     try:
         assert proc.stdout is not None
         _wait_for_prompt(proc.stdout.fileno())

@@ -18,6 +18,8 @@ from pathlib import Path
 
 import pytest
 
+from tests.helpers.signals import sigint_default
+
 
 @pytest.fixture
 def ptys() -> Iterator[tuple[str, str]]:
@@ -95,6 +97,7 @@ def test_ctrl_c_at_the_prompt_exits_at_once(ptys: tuple[str, str], tmp_path: Pat
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,
         text=True,
+        preexec_fn=sigint_default,
     )
     try:
         assert proc.stdout is not None

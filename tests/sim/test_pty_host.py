@@ -33,6 +33,7 @@ from swarm.sim.linkmodel import StaticPositions
 from swarm.sim.medium import Medium
 from swarm.sim.pty_host import PtyHost, PtyStream
 from tests.helpers.frames import FrameHost
+from tests.helpers.signals import sigint_default
 
 pytestmark = pytest.mark.skipif(not hasattr(os, "openpty"), reason="needs ptys")
 
@@ -183,6 +184,7 @@ def emulate() -> Iterator[subprocess.Popen[str]]:
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,
         text=True,
+        preexec_fn=sigint_default,
     )
     try:
         yield process
