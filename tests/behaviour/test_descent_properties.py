@@ -27,7 +27,7 @@ from swarm.behaviour.descent_config import DescentConfig
 from swarm.behaviour.io import Finish, Halt, Measure, Move, Report
 from swarm.errors import UsageError
 from swarm.rssi.readings import Window, WindowResult, WindowStatus
-from tests.behaviour.test_properties import EXAMPLES, Adversary
+from tests.helpers.behaviour_adversary import EXAMPLES, Adversary
 
 SMALL = DescentConfig(
     max_legs=4,
