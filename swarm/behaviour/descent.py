@@ -311,9 +311,13 @@ class OurDescent(MachineBehaviour[DescentState, DescentTrigger, DescentStep]):
     def _finish(self, outcome: str, inp: DescentStep, **detail: float | int | str) -> None:
         if inp.level_dbm is not None:
             detail["check_dbm"] = inp.level_dbm
-        if self.link is not None:
-            detail["link_estimate_dbm"] = round(self.link.level_dbm, 2)
         p = self.pose
+        c = self.config
+        here = local_fit(
+            self.traces[self.reference], (p.x_m, p.y_m), c.fit_radius_m, c.min_fit_readings
+        )
+        if here is not None:  # where it stopped, not where its last leg ended
+            detail["link_estimate_dbm"] = round(here.level_dbm, 2)
         self._emit(
             Finish.of(
                 outcome,

@@ -376,6 +376,21 @@ def test_it_stops_near_the_margin_level_and_not_beyond_the_floor(seed: int) -> N
     assert -77.0 <= level <= -71.0, (level, finish)
 
 
+def test_its_final_link_estimate_is_of_where_it_stopped_even_after_backing_up() -> None:
+    """Regression: after backing off past the floor, Finish gave the estimate at the end of
+    the last leg, before the back-up (here, with 2 m legs that overshoot the floor, seeds 1
+    and 4 reported -81.4 and -82.4 dBm where the mean was -74.6 and -74.9)."""
+    long_legs = DescentConfig(leg_m=2.0)
+    for seed in range(8):
+        world = FakeWorld(
+            seed=seed, senders={REF: (0.0, 0.0)}, pose=Pose(0.4, 0.0, 1.3 * seed), field_=FIELD
+        )
+        finish = world.run(OurDescent(REF, config=long_legs))
+        estimate = dict(finish.detail).get("link_estimate_dbm")
+        assert isinstance(estimate, float)
+        assert abs(estimate - FIELD.mean_dbm(world.distance_m(REF))) < 4.0, (seed, finish)
+
+
 def test_with_two_neighbours_it_leaves_both_behind() -> None:
     senders = {REF: (0.0, 0.0), 2: (0.0, 1.0)}
     world = FakeWorld(seed=7, senders=senders, pose=Pose(0.3, 0.5, 0.0), field_=FIELD)
