@@ -193,16 +193,18 @@ def run(args: argparse.Namespace) -> int:
 
 
 def _table(summary: dict[str, object]) -> Table:
-    rows = [(label, _shown(summary[key])) for key, label in _SUMMARY_ROWS]
+    rows = [(label, _shown(summary[key], key.endswith("_rate"))) for key, label in _SUMMARY_ROWS]
     title = (
         f"ascent, {summary['algorithm']}: {summary['trials']} trials from {summary['distance_m']} m"
     )
     return Table((Column("measure", "left"), Column("value")), tuple(rows), title=title)
 
 
-def _shown(value: object) -> str:
+def _shown(value: object, share: bool = False) -> str:
     if value is None:
         return "n/a"
+    if share and isinstance(value, float):
+        return f"{value:.0%}"
     if isinstance(value, float):
         return f"{value:.3g}" if value < 10 else f"{value:.0f}"
     return str(value)

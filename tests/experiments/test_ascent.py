@@ -106,3 +106,15 @@ def test_the_command_writes_its_files_and_prints_the_summary(
     assert [int(r["seed"]) for r in rows] == [3, 4]
     assert (tmp_path / "ascent.png").stat().st_size > 10_000
     assert "trials 2/2" in err
+
+
+def test_the_text_summary_shows_rates_as_percentages_and_missing_times_as_n_a() -> None:
+    from swarm.cli.ascent import _table
+
+    results = [TrialResult(0, 1, "ours", 10.0, True, 0.1, 1.0, 0)]
+    summary = summarize(results, timeout_s=100.0, distance_m=1.0, wall_s=2.0)
+    summary["median_final_distance_m"] = None
+    cells = dict(_table(summary).rows)
+    assert cells["true success (reported, within 0.3 m)"] == "100%"
+    assert cells["no report before the timeout"] == "0%"
+    assert cells["median final distance (m)"] == "n/a"
