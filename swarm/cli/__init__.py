@@ -39,6 +39,7 @@ COMMAND_MODULES: tuple[str, ...] = (
     "swarm.cli.trend",
     "swarm.cli.calibrate",
     "swarm.cli.ascent",
+    "swarm.cli.sweep",
 )
 
 _DESCRIPTION = """\

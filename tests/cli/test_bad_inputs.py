@@ -129,6 +129,10 @@ CASES: list[tuple[list[str], list[str]]] = [
     (["ascent", "--out", "{file}"], ["--out"]),
     (["ascent", "--seed", "-1"], ["--seed"]),
     (["ascent", "--antenna-null-db", "-1"], ["--antenna-null-db"]),
+    # sweep
+    (["sweep"], ["SWEEP"]),
+    (["sweep", "{tmp}/missing.toml"], ["missing.toml", "cannot read sweep file"]),
+    (["sweep", "{file}", "--jobs", "0"], ["--jobs"]),
     # no command, unknown command
     ([], ["<command>"]),
     (["fly"], ["'fly'"]),
@@ -185,6 +189,7 @@ _COMMANDS = {
     "trend",
     "calibrate",
     "ascent",
+    "sweep",
 }
 
 

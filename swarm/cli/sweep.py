@@ -1,0 +1,132 @@
+"""``python -m swarm sweep``: a grid of seeded experiment runs from one file."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import time
+from pathlib import Path
+from typing import Any
+
+from swarm.cli.argtypes import integer_in, non_empty_path
+from swarm.cli.console import Column, Table, print_table, progress
+from swarm.cli.outputs import check_writable
+from swarm.errors import ConfigError
+from swarm.experiments.ascent_results import TrialResult
+from swarm.experiments.sweep import (
+    cell_summaries,
+    load_sweep,
+    read_results,
+    run_sweep,
+    sweep_runs,
+)
+from swarm.experiments.trials import default_jobs
+
+__all__ = ["register", "run"]
+
+_DESCRIPTION = """\
+Run every point of a grid of experiment settings over a range of seeds, on a pool of
+worker processes. The sweep file (TOML or JSON) names the experiment and its grid: a
+list is an axis, a scalar is fixed, seeds is a range. For example:
+
+    experiment = "ascent"
+    algorithm = ["paper", "ours"]
+    distance = [1.0, 3.0]
+    antenna_gain_dbi = 0.0
+    timeout_s = 1200.0
+    seeds = { start = 1, count = 100 }
+
+Each run is one ascent trial (see `ascent --help`). Its row goes to DIR/results.csv
+as soon as it finishes, so an interrupted sweep keeps its finished runs, and --resume
+skips the runs already there. At the end it prints, per point of the grid, the runs,
+the success and false-arrival rates and the median and 90th percentile time to true
+success, and writes them to DIR/summary.json (--json prints them). The same file gives
+the same rows, whatever --jobs and however often it was resumed.
+
+Not yet: the sim experiment, the frames fidelity, and --cluster (a Dask cluster).
+"""
+
+
+def register(sub: Any) -> None:
+    parser: argparse.ArgumentParser = sub.add_parser(
+        "sweep",
+        help="run a grid of seeded experiments from a sweep file, on a process pool",
+        description=_DESCRIPTION,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    add = parser.add_argument
+    add("file", type=non_empty_path, metavar="SWEEP", help="the sweep file (.toml or .json)")
+    add(
+        "--out",
+        type=non_empty_path,
+        default=Path("out/sweep"),
+        metavar="DIR",
+        help="output directory (default: out/sweep)",
+    )
+    add(
+        "--jobs",
+        type=integer_in(1, 512),
+        default=None,
+        help="worker processes (default: one per core)",
+    )
+    add("--resume", action="store_true", help="skip the runs DIR/results.csv already holds")
+    add("--cluster", metavar="URL", default=None, help="a Dask scheduler (not built yet)")
+    add("--json", action="store_true", help="print the per-cell summary as JSON")
+    parser.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    if args.cluster is not None:
+        raise ConfigError("--cluster: running on a Dask cluster is not built yet; use --jobs")
+    sweep = load_sweep(args.file)
+    runs = sweep_runs(sweep, str(args.file))
+    out: Path = args.out
+    check_writable("--out", [out / "summary.json"])
+    jobs = args.jobs if args.jobs is not None else default_jobs()
+    started = time.perf_counter()
+    with progress("sweep: runs", len(runs)) as bar:
+
+        def note(count: int, total: int, result: TrialResult) -> None:
+            verdict = "error" if result.error else "success" if result.success else "no success"
+            bar.update(
+                len(runs) - total + count, f"seed {result.seed} {result.algorithm}: {verdict}"
+            )
+
+        new = run_sweep(runs, out, jobs=jobs, resume=args.resume, progress=note)
+    cells = {run.cell for run in runs}
+    rows = [(c, r) for c, r in read_results(out / "results.csv") if c in cells]
+    summaries = cell_summaries(rows, sweep.timeout_s)
+    payload = {
+        "runs": len(rows),
+        "new_runs": len(new),
+        "wall_s": round(time.perf_counter() - started, 1),
+        "cells": summaries,
+    }
+    path = out / "summary.json"
+    try:
+        path.write_text(json.dumps(payload, indent=1) + "\n")
+    except OSError as exc:
+        raise ConfigError(f"cannot write {path}: {exc.strerror or exc}") from exc
+    if args.json:
+        print(json.dumps(payload))
+    else:
+        print_table(_table(summaries))
+        print(f"wrote {out / 'results.csv'} and {path}")
+    return 0
+
+
+def _table(cells: list[dict[str, object]]) -> Table:
+    columns = ["algorithm", "distance_m", "antenna_gain_dbi", "runs", "success_rate"]
+    columns += ["false_arrival_rate", "median_s", "p90_s", "errors"]
+    rows = tuple(tuple(_cell(c[k], k) for k in columns) for c in cells)
+    return Table(tuple(Column(k) for k in columns), rows, title="sweep: per point of the grid")
+
+
+def _cell(value: object, key: str) -> str:
+    if value is None:
+        return "n/a"
+    if key.endswith("_rate") and isinstance(value, float):
+        return f"{value:.0%}"
+    if isinstance(value, float):
+        return f"{value:g}"
+    return str(value)
