@@ -41,7 +41,8 @@ as soon as it finishes, so an interrupted sweep keeps its finished runs, and --r
 skips the runs already there. At the end it prints, per point of the grid, the runs,
 the success and false-arrival rates and the median and 90th percentile time to true
 success, and writes them to DIR/summary.json (--json prints them). The same file gives
-the same rows, whatever --jobs and however often it was resumed.
+the same rows, whatever --jobs and however often it was resumed (in the order
+the runs finished).
 
 Not yet: the sim experiment, the frames fidelity, and --cluster (a Dask cluster).
 """

@@ -16,7 +16,8 @@ grid (the ``trial`` column). Runs go to a process pool
 ``--resume`` skips the (cell, seed) pairs already there.
 
 Guaranteed: a run is a pure function of its cell and seed, so the rows do not depend on
-``jobs``, on the order runs finish in, or on resuming; a run that fails is a row with
+``jobs`` or on resuming (they are written in the order runs finish: sort by ``trial`` to
+compare two files); a run that fails is a row with
 its ``error``, and the sweep goes on. A bad file is one ``ConfigError`` naming the file
 and the field.
 
