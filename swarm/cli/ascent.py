@@ -13,7 +13,7 @@ from swarm.cli.argtypes import MAX_SEED, integer_in, non_empty_path, positive_fl
 from swarm.cli.console import Column, Table, print_table, progress
 from swarm.cli.outputs import check_writable
 from swarm.errors import ConfigError, UsageError
-from swarm.experiments.ascent import AscentConfig, AscentRun, AscentSetup, run_trial
+from swarm.experiments.ascent import AscentConfig, AscentSetup, failed_run, run_trial
 from swarm.experiments.ascent_plot import plot_ascent
 from swarm.experiments.ascent_results import TrialResult, summarize, write_results
 from swarm.experiments.trials import default_jobs, run_trials
@@ -129,11 +129,6 @@ def _setups(args: argparse.Namespace, config: AscentConfig) -> list[AscentSetup]
     ]
 
 
-def _failed(setup: AscentSetup, error: str) -> AscentRun:
-    algorithm = setup.config.algorithm.value
-    return AscentRun(TrialResult.failed(setup.trial, setup.seed, algorithm, error))
-
-
 def _note(result: TrialResult) -> str:
     if result.error:
         return f"trial {result.trial} failed: {result.error}"
@@ -165,7 +160,7 @@ def run(args: argparse.Namespace) -> int:
             run_trial,
             setups,
             jobs=jobs,
-            on_error=_failed,
+            on_error=failed_run,
             progress=lambda done, run: bar.update(done, _note(run.result)),
         )
     wall_s = time.perf_counter() - started

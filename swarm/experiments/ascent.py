@@ -65,6 +65,7 @@ __all__ = [
     "AscentRun",
     "AscentSetup",
     "TrialTrace",
+    "failed_run",
     "run_trial",
     "trial_geometry",
 ]
@@ -149,6 +150,13 @@ def trial_geometry(seed: int, distance_m: float, arena_m: float) -> tuple[Pose, 
 def run_trial(setup: AscentSetup) -> AscentRun:
     """Run one trial on a virtual-time loop of its own."""
     return vtime.run(_trial(setup))
+
+
+def failed_run(setup: AscentSetup, error: str) -> AscentRun:
+    """The result of a trial that failed to run (``run_trials``' ``on_error``)."""
+    return AscentRun(
+        TrialResult.failed(setup.trial, setup.seed, setup.config.algorithm.value, error)
+    )
 
 
 async def _calibration(setup: AscentSetup) -> Calibration:

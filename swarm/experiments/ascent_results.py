@@ -24,7 +24,7 @@ from __future__ import annotations
 import csv
 import io
 import math
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -33,9 +33,12 @@ import numpy as np
 from swarm.errors import ConfigError
 
 __all__ = [
+    "HEADER",
     "SUCCESS_RADIUS_M",
     "TrialResult",
+    "parse_row",
     "percentile",
+    "result_row",
     "results_csv",
     "summarize",
     "write_results",
@@ -44,7 +47,7 @@ __all__ = [
 SUCCESS_RADIUS_M = 0.3
 """A reported arrival this close to the target (centres) is a success."""
 
-_HEADER = (
+HEADER = (
     "trial",
     "seed",
     "algorithm",
@@ -57,6 +60,7 @@ _HEADER = (
     "collisions",
     "error",
 )
+"""The columns of ``results.csv``."""
 
 
 @dataclass(frozen=True, slots=True)
@@ -132,27 +136,50 @@ def _cell(value: float) -> str:
     return "" if math.isnan(value) else f"{value:.4f}"
 
 
+def result_row(r: TrialResult) -> list[str]:
+    """One trial's cells of ``results.csv``, in :data:`HEADER` order."""
+    return [
+        str(r.trial),
+        str(r.seed),
+        r.algorithm,
+        _cell(r.duration_s),
+        str(int(r.reported_arrival)),
+        _cell(r.final_distance_m),
+        str(int(r.success)),
+        str(int(r.false_arrival)),
+        _cell(r.path_length_m),
+        str(r.collisions),
+        r.error,
+    ]
+
+
+def parse_row(row: Mapping[str, str]) -> TrialResult:
+    """The trial a ``results.csv`` row (by column name) holds; the inverse of
+    :func:`result_row`. Raises ``KeyError`` or ``ValueError`` for a row that is none."""
+    return TrialResult(
+        trial=int(row["trial"]),
+        seed=int(row["seed"]),
+        algorithm=row["algorithm"],
+        duration_s=_number(row["duration_s"]),
+        reported_arrival=row["reported_arrival"] == "1",
+        final_distance_m=_number(row["final_distance_m"]),
+        path_length_m=_number(row["path_length_m"]),
+        collisions=int(row["collisions"]),
+        error=row["error"],
+    )
+
+
+def _number(text: str) -> float:
+    return math.nan if text == "" else float(text)
+
+
 def results_csv(results: Sequence[TrialResult]) -> str:
     """``results.csv``: one row per trial, in trial order."""
     out = io.StringIO()
     writer = csv.writer(out, lineterminator="\n")
-    writer.writerow(_HEADER)
+    writer.writerow(HEADER)
     for r in sorted(results, key=lambda r: r.trial):
-        writer.writerow(
-            [
-                r.trial,
-                r.seed,
-                r.algorithm,
-                _cell(r.duration_s),
-                int(r.reported_arrival),
-                _cell(r.final_distance_m),
-                int(r.success),
-                int(r.false_arrival),
-                _cell(r.path_length_m),
-                r.collisions,
-                r.error,
-            ]
-        )
+        writer.writerow(result_row(r))
     return out.getvalue()
 
 

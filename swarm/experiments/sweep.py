@@ -29,7 +29,6 @@ from __future__ import annotations
 
 import csv
 import itertools
-import math
 from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -40,8 +39,14 @@ from pydantic import Field
 from swarm.behaviour.algorithms import Algorithm
 from swarm.config_file import FileSchema, fail, load_file
 from swarm.errors import ConfigError, UsageError
-from swarm.experiments.ascent import AscentConfig, AscentRun, AscentSetup, run_trial
-from swarm.experiments.ascent_results import TrialResult, percentile, results_csv
+from swarm.experiments.ascent import AscentConfig, AscentRun, AscentSetup, failed_run, run_trial
+from swarm.experiments.ascent_results import (
+    HEADER,
+    TrialResult,
+    parse_row,
+    result_row,
+    summarize,
+)
 from swarm.experiments.trials import run_trials
 
 __all__ = [
@@ -139,13 +144,8 @@ _CELL_COLUMNS = ("distance_m", "antenna_gain_dbi", "fidelity")
 
 def _row(run: SweepRun, result: TrialResult) -> list[str]:
     """One line of ``results.csv``: the cell's columns, then the trial's (as ascent's)."""
-    body = results_csv([result]).splitlines()[1]
     _, distance, gain, fidelity = run.cell
-    return [f"{distance:g}", f"{gain:g}", fidelity, *next(csv.reader([body]))]
-
-
-def _header() -> list[str]:
-    return [*_CELL_COLUMNS, *results_csv([]).strip().split(",")]
+    return [f"{distance:g}", f"{gain:g}", fidelity, *result_row(result)]
 
 
 def read_results(path: Path) -> list[tuple[Cell, TrialResult]]:
@@ -166,25 +166,11 @@ def read_results(path: Path) -> list[tuple[Cell, TrialResult]]:
                 float(row["antenna_gain_dbi"]),
                 row["fidelity"],
             )
-            result = TrialResult(
-                trial=int(row["trial"]),
-                seed=int(row["seed"]),
-                algorithm=row["algorithm"],
-                duration_s=_number(row["duration_s"]),
-                reported_arrival=row["reported_arrival"] == "1",
-                final_distance_m=_number(row["final_distance_m"]),
-                path_length_m=_number(row["path_length_m"]),
-                collisions=int(row["collisions"]),
-                error=row["error"],
-            )
+            result = parse_row(row)
         except (KeyError, TypeError, ValueError):
             raise ConfigError(f"{path}: line {line}: not a row of a sweep's results") from None
         out.append((cell, result))
     return out
-
-
-def _number(text: str) -> float:
-    return math.nan if text == "" else float(text)
 
 
 def read_done(path: Path) -> set[tuple[Cell, int]]:
@@ -214,7 +200,7 @@ def run_sweep(
     with handle:
         writer = csv.writer(handle, lineterminator="\n")
         if fresh:
-            writer.writerow(_header())
+            writer.writerow([*_CELL_COLUMNS, *HEADER])
             handle.flush()
         by_trial = {run.setup.trial: run for run in todo}
 
@@ -225,15 +211,13 @@ def run_sweep(
                 progress(count, len(todo), result.result)
 
         results = run_trials(
-            run_trial, [run.setup for run in todo], jobs=jobs, on_error=_failed, progress=finished
+            run_trial,
+            [run.setup for run in todo],
+            jobs=jobs,
+            on_error=failed_run,
+            progress=finished,
         )
     return [(run, r.result) for run, r in zip(todo, results, strict=True)]
-
-
-def _failed(setup: AscentSetup, error: str) -> AscentRun:
-    return AscentRun(
-        TrialResult.failed(setup.trial, setup.seed, setup.config.algorithm.value, error)
-    )
 
 
 def cell_summaries(
@@ -245,25 +229,20 @@ def cell_summaries(
     for cell, result in pairs:
         cells.setdefault(cell, []).append(result)
     out: list[dict[str, object]] = []
-    for cell, results in cells.items():
-        n = len(results)
-        times = [r.duration_s if r.success else timeout_s for r in results]
+    for (algorithm, distance_m, gain_dbi, fidelity), results in cells.items():
+        summary = summarize(results, timeout_s=timeout_s, distance_m=distance_m, wall_s=0.0)
         out.append(
             {
-                "algorithm": cell[0],
-                "distance_m": cell[1],
-                "antenna_gain_dbi": cell[2],
-                "fidelity": cell[3],
-                "runs": n,
-                "success_rate": round(sum(r.success for r in results) / n, 4),
-                "false_arrival_rate": round(sum(r.false_arrival for r in results) / n, 4),
-                "median_s": _rounded(percentile(times, 0.5)),
-                "p90_s": _rounded(percentile(times, 0.9)),
-                "errors": sum(1 for r in results if r.error),
+                "algorithm": algorithm,
+                "distance_m": distance_m,
+                "antenna_gain_dbi": gain_dbi,
+                "fidelity": fidelity,
+                "runs": len(results),
+                **{key: summary[key] for key in _CELL_SUMMARY},
             }
         )
     return out
 
 
-def _rounded(value: float) -> float | None:
-    return None if math.isnan(value) else round(value, 4)
+_CELL_SUMMARY = ("success_rate", "false_arrival_rate", "median_s", "p90_s", "errors")
+"""What a cell's summary takes from :func:`~swarm.experiments.ascent_results.summarize`."""
