@@ -38,6 +38,7 @@ from swarm.errors import UsageError
 from swarm.machines import Row
 from swarm.motion.commands import MotionDone, MotionReport, MotionStatus, Turn
 from tests.helpers.behaviour import Script
+from tests.helpers.machines import check_table_names
 
 TARGET = 3
 EXAMPLES = min(settings.default.max_examples, 150)
@@ -266,15 +267,8 @@ def test_tables_name_only_the_enum_states_and_triggers(
     triggers: type[Trigger],
     table: Table,
 ) -> None:
-    for row in table:
-        for source in row.source:
-            assert isinstance(source, states), row
-        assert row.dest is None or isinstance(row.dest, states), row
-        assert isinstance(row.trigger, triggers), row
     m = make()
-    assert set(m._machine.states) == {s.name for s in states}
-    assert m.state is next(iter(states))
-    assert {row.trigger for row in table} == set(triggers)
+    check_table_names(m, states, triggers, table)
     assert m._machine.auto_transitions is False
     for state in states:
         assert not hasattr(m._model, f"to_{state.name}")

@@ -36,6 +36,7 @@ from swarm.protocol.cycle import (
     Row,
 )
 from swarm.protocol.events import Event
+from tests.helpers.machines import check_table_names
 
 CONFIG = CycleConfig(retry_interval_s=1.0, max_attempts=3, ack_interval_s=1.0, max_acks=2)
 ME, PEER = 1, 2
@@ -223,15 +224,8 @@ def test_tables_name_only_the_enum_states_and_triggers(
     triggers: type[Trigger],
     table: Table,
 ) -> None:
-    for row in table:
-        for source in row.source:
-            assert isinstance(source, states), row
-        assert row.dest is None or isinstance(row.dest, states), row
-        assert isinstance(row.trigger, triggers), row
     m = make()
-    assert set(m._machine.states) == {s.name for s in states}
-    assert m.state is next(iter(states))
-    assert {row.trigger for row in table} == set(triggers)
+    check_table_names(m, states, triggers, table)
     assert set(m._machine.events) == {t.value for t in triggers}
 
 
