@@ -48,10 +48,10 @@ from typing import Protocol
 
 from swarm.actors.base import Mailbox, leaf_exceptions
 from swarm.actors.motor import MotorActor, Move, Renew
+from swarm.arrays import wrap_angle
 from swarm.errors import ConfigError, LinkError, UsageError
 from swarm.motion.calibration import Calibration, fit_speed_curve, trim_for
 from swarm.motion.commands import Drive, Motion, MotionDone, MotionReport, MotionStatus, Turn
-from swarm.motion.odometry import wrap_angle
 from swarm.motors import MotorPort
 
 __all__ = [

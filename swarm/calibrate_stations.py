@@ -27,8 +27,8 @@ from dataclasses import replace
 
 import numpy as np
 
+from swarm.arrays import wrap_angle
 from swarm.calibrate import Placement
-from swarm.motion.odometry import wrap_angle
 from swarm.motors import MotorPort
 from swarm.sim.motor_port import SimMotorPort
 from swarm.sim.robot import Pose, RobotParams

@@ -33,15 +33,12 @@ from dataclasses import dataclass
 import numpy as np
 import numpy.typing as npt
 
+from swarm.arrays import wrap_angle
 from swarm.errors import UsageError
 
 __all__ = ["BearingFilter", "Belief", "FilterNoise"]
 
 Array = npt.NDArray[np.float64]
-
-
-def _wrap_pi(a: Array) -> Array:
-    return np.asarray((a + np.pi) % (2 * np.pi) - np.pi, dtype=np.float64)
 
 
 def _wrap_half(a: Array) -> Array:
@@ -208,7 +205,7 @@ class BearingFilter:
         rr = rng.choice(r, size=k, p=self.w) * np.exp(0.4 * rng.standard_normal(k))
         rr = np.clip(rr, nz.range_min_m, nz.range_max_m)
         mb = math.atan2(float(np.sum(self.w * self.p[:, 1])), float(np.sum(self.w * self.p[:, 0])))
-        side = beta if abs(_wrap_pi(np.array([beta - mb]))[0]) < np.pi / 2 else beta + np.pi
+        side = beta if abs(wrap_angle(np.array([beta - mb]))[0]) < np.pi / 2 else beta + np.pi
         bb = side + sigma * rng.standard_normal(k) + np.pi * (rng.random(k) < 0.1)
         self.p[idx] = np.column_stack([rr * np.cos(bb), rr * np.sin(bb)])
         self.w[idx] = np.median(self.w)
@@ -245,7 +242,7 @@ class BearingFilter:
         b = np.arctan2(p[:, 1], p[:, 0])
         r = np.hypot(p[:, 0], p[:, 1])
         cm = float(np.angle(np.sum(w * np.exp(1j * b))))
-        same = np.abs(_wrap_pi(b - cm)) < np.pi / 2
+        same = np.abs(wrap_angle(b - cm)) < np.pi / 2
         ws = w * same
         ws = ws / ws.sum() if ws.sum() > 0 else w
         mean = (ws[:, None] * p).sum(axis=0)

@@ -29,8 +29,9 @@ from dataclasses import dataclass
 import numpy as np
 import numpy.typing as npt
 
+from swarm.arrays import wrap_angle
 from swarm.motion.commands import MotionReport
-from swarm.motion.odometry import PoseEstimate, displacement, wrap_angle
+from swarm.motion.odometry import PoseEstimate, displacement
 
 __all__ = ["LocalFit", "Trace", "choose_turn", "leg_positions", "local_fit", "mean_fit"]
 

@@ -58,6 +58,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from swarm.arrays import wrap_angle
 from swarm.behaviour.bearing_filter import BearingFilter
 from swarm.behaviour.io import Finish, Halt, Input, Measure, Move, Report, ReportKind, Start
 from swarm.behaviour.machine import MachineBehaviour
@@ -67,7 +68,7 @@ from swarm.behaviour.spin_fit import AxisFit, fit_axis
 from swarm.errors import UsageError
 from swarm.machines import Row
 from swarm.motion.commands import Drive, Motion, MotionDone, MotionReport, MotionStatus, Turn
-from swarm.motion.odometry import ORIGIN, displacement, motion_share, wrap_angle
+from swarm.motion.odometry import ORIGIN, displacement, motion_share
 from swarm.rssi.readings import Window, WindowResult
 
 __all__ = [

@@ -41,6 +41,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 import numpy.typing as npt
 
+from swarm.arrays import wrap_angle
 from swarm.errors import UsageError
 from swarm.motion.commands import Drive, Motion, MotionReport, Turn
 
@@ -51,15 +52,9 @@ __all__ = [
     "dead_reckon",
     "displacement",
     "motion_share",
-    "wrap_angle",
 ]
 
 _STRAIGHT = 1e-9  # below this turn (rad) an arc is a straight line
-
-
-def wrap_angle(angle_rad: float) -> float:
-    """``angle_rad`` in [-pi, pi)."""
-    return (angle_rad + math.pi) % (2.0 * math.pi) - math.pi
 
 
 @dataclass(frozen=True, slots=True)
