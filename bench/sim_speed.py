@@ -1,27 +1,33 @@
 """Simulated seconds per wall second of the whole simulated radio world.
 
-Every bot runs its real radio actor (AT configuration, framing, serial budget,
-beacons, dispatch to its RSSI sampler) against its emulated XBee, on the shared
-medium with the calibrated channel and the robots' world, on the virtual-time loop.
-All bots beacon at the radio's default period. Like real bots, which are switched on
+Every bot runs its full stack (radio, RSSI sampler, protocol actor idle, beacon
+controller, motor actor at rest) on the shared medium with the calibrated channel and
+the robots' world, on the virtual-time loop, at each radio fidelity asked for: ``bytes``
+(the real radio actor, framing and serial pacing against an emulated XBee) and
+``frames`` (:mod:`swarm.sim.frame_radio`). Every bot beacons at the period a swarm of
+that size gets from the serial budget (:func:`swarm_beacon_period_s`: 0.05 s up to 11
+bots, 0.075 s at 16, 0.31 s at 64, 1.27 s at 256). Like real bots, which are switched on
 at different times, each starts beaconing at its own phase: a seeded random instant
 within the first beacon period. The measured window opens one period later, when
 every bot is beaconing, and lasts ``--sim-s`` simulated seconds; the counts below are
 of that window, so they show frames really delivered, not collided.
 
-Prints one JSON object per line (``--profile`` writes the top functions to stderr)::
+Prints one JSON object per case (``--profile`` writes the top functions to stderr)::
 
-    {"bots": 4, "sim_s": 20.0, "wall_s": ..., "realtime_factor": ...,
+    {"bots": 4, "fidelity": "frames", "realtime_factor": ..., "receptions_per_s": ...,
+     "sim_s": 20.0, "wall_s": ..., "beacon_period_s": ...,
      "beacons_sent_per_bot_per_s": ..., "frames_delivered_per_bot_per_s": ...,
      "frames_heard_per_bot_per_s": ..., "medium": {...}}
+
+``receptions_per_s`` is frames heard (by all bots) per wall-clock second.
 
 ``frames_delivered`` are the copies the medium handed to a receiving module;
 ``frames_heard`` the ones that then crossed the module's serial line and reached the
 bot's sampler (a saturated line drops the rest). With ``--repeat N`` the run is
 repeated and the best wall time is reported (all of them in ``wall_s_runs``).
 
-Run: ``.venv/bin/python bench/sim_speed.py [--bots 4 16 64] [--sim-s S] [--repeat N]
-[--profile]``.
+Run: ``.venv/bin/python bench/sim_speed.py [--bots 4 16 64 256] [--fidelity bytes frames]
+[--sim-s S] [--repeat N] [--profile]``.
 """
 
 from __future__ import annotations
@@ -38,11 +44,11 @@ import sys
 import time
 
 from swarm.actors import vtime
-from swarm.actors.radio_config import DEFAULT_BEACON_PERIOD_S
+from swarm.actors.radio_config import RadioConfig, swarm_beacon_period_s
 from swarm.actors.radio_link import RadioLink
 from swarm.bot import Bot, BotSpec, Site, build_bots, running
 from swarm.sim.scene import RobotStart, Scene, default_scene
-from swarm.sim.simworld import SimWorld
+from swarm.sim.simworld import Fidelity, SimWorld
 
 Result = dict[str, object]
 
@@ -66,23 +72,36 @@ def _counters(sim: SimWorld) -> dict[str, int]:
     return {k: v for k, v in stats.items() if isinstance(v, int)}
 
 
-async def _run(bots: int, sim_s: float, seed: int) -> Result:
-    sim = SimWorld(_scene(bots), seed=seed)
-    stacks = build_bots(
-        [BotSpec(i + 1, sim.url(name)) for i, name in enumerate(sim.names)], Site(world=sim)
-    )
+async def _run(bots: int, fidelity: Fidelity, sim_s: float, seed: int) -> Result:
+    sim = SimWorld(_scene(bots), seed=seed, fidelity=fidelity)
+    period = swarm_beacon_period_s(bots)
+    specs = [
+        BotSpec(
+            i + 1,
+            sim.url(name),
+            motor_url=f"sim://{name}",
+            radio=RadioConfig(address=i + 1, beacon_period_s=period),
+        )
+        for i, name in enumerate(sim.names)
+    ]
+    stacks = build_bots(specs, Site(world=sim))
     radios = [bot.radio for bot in stacks]
     async with running(*stacks, world=sim):
-        return await _measure_running(sim, stacks, radios, sim_s, seed)
+        result = await _measure_running(sim, stacks, radios, sim_s, seed, period)
+    return {"bots": bots, "fidelity": fidelity.value, **result}
 
 
 async def _measure_running(
-    sim: SimWorld, stacks: list[Bot], radios: list[RadioLink], sim_s: float, seed: int
+    sim: SimWorld,
+    stacks: list[Bot],
+    radios: list[RadioLink],
+    sim_s: float,
+    seed: int,
+    period: float,
 ) -> Result:
     bots = len(stacks)
     loop = asyncio.get_running_loop()
     phases = random.Random(seed)
-    period = DEFAULT_BEACON_PERIOD_S
     for r in radios:
         loop.call_later(phases.uniform(0.0, period), r.start_beacons)
     await asyncio.sleep(period)  # every bot is beaconing now
@@ -100,10 +119,10 @@ async def _measure_running(
         return round(count / bots / simulated, 1)
 
     return {
-        "bots": bots,
+        "realtime_factor": round(simulated / wall, 1),
+        "receptions_per_s": round(heard / wall),
         "sim_s": round(simulated, 3),
         "wall_s": round(wall, 3),
-        "realtime_factor": round(simulated / wall, 1),
         "beacon_period_s": period,
         "beacons_sent_per_bot_per_s": per_bot_s(sent),
         "frames_delivered_per_bot_per_s": per_bot_s(medium["delivered"]),
@@ -112,15 +131,17 @@ async def _measure_running(
     }
 
 
-def _measure(bots: int, sim_s: float, seed: int, repeat: int, profile: bool) -> Result:
+def _measure(
+    bots: int, fidelity: Fidelity, sim_s: float, seed: int, repeat: int, profile: bool
+) -> Result:
     runs: list[Result] = []
     for _ in range(repeat):
         if profile:
             prof = cProfile.Profile()
-            runs.append(prof.runcall(vtime.run, _run(bots, sim_s, seed)))
+            runs.append(prof.runcall(vtime.run, _run(bots, fidelity, sim_s, seed)))
             pstats.Stats(prof, stream=sys.stderr).sort_stats("tottime").print_stats(25)
         else:
-            runs.append(vtime.run(_run(bots, sim_s, seed)))
+            runs.append(vtime.run(_run(bots, fidelity, sim_s, seed)))
     best = min(runs, key=lambda r: float(r["wall_s"]))  # type: ignore[arg-type]
     if repeat > 1:
         best = {**best, "wall_s_runs": [r["wall_s"] for r in runs]}
@@ -129,16 +150,22 @@ def _measure(bots: int, sim_s: float, seed: int, repeat: int, profile: bool) -> 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=(__doc__ or "").splitlines()[0])
-    parser.add_argument("--bots", type=int, nargs="+", default=[4, 16, 64])
-    parser.add_argument("--sim-s", type=float, default=None, help="default: 20, 10, 5 s by size")
+    parser.add_argument("--bots", type=int, nargs="+", default=[4, 16, 64, 256])
+    parser.add_argument(
+        "--fidelity", nargs="+", choices=[f.value for f in Fidelity], default=["frames", "bytes"]
+    )
+    parser.add_argument("--sim-s", type=float, default=None, help="default: 20, 10, 5, 5 s by size")
     parser.add_argument("--seed", type=int, default=1)
     parser.add_argument("--repeat", type=int, default=1, help="runs per size; the best is kept")
     parser.add_argument("--profile", action="store_true", help="top functions to stderr")
     args = parser.parse_args()
     for bots in args.bots:
-        sim_s = args.sim_s or (20.0 if bots <= 4 else 10.0 if bots <= 16 else 5.0)
-        result = _measure(bots, sim_s, args.seed, max(1, args.repeat), args.profile)
-        print(json.dumps(result), flush=True)
+        for fidelity in args.fidelity:
+            sim_s = args.sim_s or (20.0 if bots <= 4 else 10.0 if bots <= 16 else 5.0)
+            result = _measure(
+                bots, Fidelity(fidelity), sim_s, args.seed, max(1, args.repeat), args.profile
+            )
+            print(json.dumps(result), flush=True)
 
 
 if __name__ == "__main__":

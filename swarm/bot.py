@@ -6,7 +6,9 @@ A bot is, bottom up:
 - its **radio**, a :class:`~swarm.actors.radio_link.RadioLink` chosen by the scheme of
   ``radio_url`` (:data:`RADIO_SCHEMES`): ``serial://`` for an XBee on a serial port (a real
   one, or an emulated one on a pty), ``emulated://NAME`` for an emulated XBee of the
-  simulated world, ``net://`` for the in-memory message network; it feeds the sampler;
+  simulated world, ``frames://NAME`` for that robot's radio in a world at ``frames``
+  fidelity (:mod:`swarm.sim.frame_radio`), ``net://`` for the in-memory message network;
+  it feeds the sampler;
 - its **protocol actor** over the radio;
 - its **beacon controller**, which hears the protocol's events;
 - when ``motor_url`` is given, its **motor actor** (:data:`MOTOR_SCHEMES`: ``sim://ROBOT``);
@@ -67,7 +69,7 @@ from swarm.protocol.config import CycleConfig
 from swarm.protocol.endpoint import Endpoint
 from swarm.sim.message_net import MessageNet
 from swarm.sim.net_radio import NetRadio
-from swarm.sim.simworld import SimWorld
+from swarm.sim.simworld import Fidelity, SimWorld
 
 __all__ = [
     "MOTOR_SCHEMES",
@@ -140,6 +142,11 @@ def _xbee_radio(spec: BotSpec, site: Site, sampler: RssiSampler) -> tuple[Actor[
         resolver = site.resolver if site.world is None else site.world.resolve
         if resolver is None:
             raise ConfigError(f"{spec.radio_url}: emulated radios exist only in a simulated world")
+        if site.world is not None and site.world.fidelity is not Fidelity.BYTES:
+            raise ConfigError(
+                f"{spec.radio_url}: this world runs at {site.world.fidelity.value} fidelity; "
+                f"its radios are frames://ROBOT"
+            )
     opener = port_opener(spec.radio_url, resolver)
     radio = RadioActor(
         spec.radio_config(),
@@ -160,9 +167,26 @@ def _net_radio(spec: BotSpec, site: Site, sampler: RssiSampler) -> tuple[Actor[A
     return radio, radio
 
 
+def _frame_radio(spec: BotSpec, site: Site, sampler: RssiSampler) -> tuple[Actor[Any], RadioLink]:
+    if site.world is None:
+        raise ConfigError(f"{spec.radio_url}: frames radios exist only in a simulated world")
+    url = urlsplit(spec.radio_url)
+    robot = url.netloc or url.path.lstrip("/")
+    radio = site.world.frame_radio(
+        robot,
+        spec.radio_config(),
+        sampler=sampler,
+        key=spec.key,
+        epoch=spec.epoch,
+        name=f"{spec.label}:radio",
+    )
+    return radio, radio
+
+
 RADIO_SCHEMES: dict[str, RadioBuilder] = {
     "serial": _xbee_radio,
     "emulated": _xbee_radio,
+    "frames": _frame_radio,
     "net": _net_radio,
 }
 """Radio URL schemes and how each builds its radio."""

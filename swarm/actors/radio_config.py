@@ -26,7 +26,9 @@ senders beaconing at f Hz need ``N · f · 23 ≤ 5760 · headroom`` (about 250 
 headroom 1, 200 at the default 0.8; 118 with a key). The default period 0.05 s (20 Hz)
 fills a 30-reading window in 1.5 s and fits ``N ≤ 10`` other senders unauthenticated or
 ``N ≤ 5`` authenticated; 0.02 s (50 Hz) fits only ``N ≤ 4`` unauthenticated: use
-:func:`min_beacon_period_s` to pick a period for a given swarm. The serial line is not
+:func:`min_beacon_period_s` to pick a period for a given swarm (:func:`swarm_beacon_period_s`
+is the default period, lengthened as the swarm needs: 0.075 s for 16 bots, 0.31 s for 64,
+1.27 s for 256). The serial line is not
 the only limit: the air is shared, and on the emulated medium 8 senders at 20 Hz lose
 about 18 % of their beacons to collisions (``bench/radio.py``).
 
@@ -71,6 +73,7 @@ __all__ = [
     "max_beacon_senders",
     "min_beacon_period_s",
     "serial_bytes_per_s",
+    "swarm_beacon_period_s",
 ]
 
 DEFAULT_BEACON_PERIOD_S = 0.05
@@ -115,6 +118,15 @@ def min_beacon_period_s(
         raise UsageError(f"other_senders must be >= 0, got {other_senders}")
     budget = serial_bytes_per_s(baud) * headroom
     return other_senders * beacon_rx_bytes(authenticated) / budget
+
+
+def swarm_beacon_period_s(bots: int, *, baud: int = 57600, authenticated: bool = False) -> float:
+    """The beacon period for a swarm of ``bots``: the default, or longer if every other bot
+    beaconing at it would overrun one receiver's serial budget (:func:`min_beacon_period_s`)."""
+    if bots < 1:
+        raise UsageError(f"a swarm has at least one bot, got {bots}")
+    shortest = min_beacon_period_s(bots - 1, baud=baud, authenticated=authenticated)
+    return max(DEFAULT_BEACON_PERIOD_S, shortest)
 
 
 @dataclass(frozen=True, slots=True)

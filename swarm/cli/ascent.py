@@ -17,6 +17,7 @@ from swarm.experiments.ascent import AscentConfig, AscentSetup, failed_run, run_
 from swarm.experiments.ascent_plot import plot_ascent
 from swarm.experiments.ascent_results import TrialResult, summarize, write_results
 from swarm.experiments.trials import default_jobs, run_trials
+from swarm.sim.simworld import Fidelity
 
 __all__ = ["register", "run"]
 
@@ -111,6 +112,14 @@ def register(sub: Any) -> None:
         "(default: %(default)s)",
     )
     add(
+        "--fidelity",
+        choices=[f.value for f in Fidelity],
+        default=default.fidelity.value,
+        help="how the radios are simulated: bytes (emulated XBee firmware and the real "
+        "radio actor) or frames (the same medium, frames without bytes; faster) "
+        "(default: %(default)s)",
+    )
+    add(
         "--out",
         type=non_empty_path,
         default=Path("out/ascent"),
@@ -147,6 +156,7 @@ def run(args: argparse.Namespace) -> int:
             timeout_s=args.timeout_s,
             antenna_gain_dbi=args.antenna_gain_dbi,
             antenna_null_db=args.antenna_null_db,
+            fidelity=Fidelity(args.fidelity),
         )
     except UsageError as exc:
         raise ConfigError(str(exc)) from exc

@@ -13,12 +13,12 @@ One trial (:func:`run_trial`), for seed ``s``:
 - **Calibration.** Before the trial the experimenter calibrates the walker's motors as
   ``python -m swarm calibrate`` would, on its own robot in the lab
   (:func:`~swarm.calibrate_stations.simulated_station`); the trial's clock starts after.
-- **The bots.** Both run their whole stack, built by :mod:`swarm.bot`: radio on an
-  emulated XBee, protocol, sampler, beacon controller, motor actor on the world's robot.
-  The walker's behaviour is an :class:`~swarm.behaviour.approach.Approach` of the target
-  with the algorithm's navigator (:mod:`swarm.behaviour.navigators`): it asks the target
-  to beacon (TRANSMIT_START, with the algorithm's beacon period), navigates, tells it
-  ARRIVAL and TRANSMIT_STOP.
+- **The bots.** Both run their whole stack, built by :mod:`swarm.bot`: radio (on an
+  emulated XBee at ``bytes`` fidelity, a frame radio at ``frames``), protocol, sampler,
+  beacon controller, motor actor on the world's robot. The walker's behaviour is an
+  :class:`~swarm.behaviour.approach.Approach` of the target with the algorithm's navigator
+  (:mod:`swarm.behaviour.navigators`): it asks the target to beacon (TRANSMIT_START, with
+  the algorithm's beacon period), navigates, tells it ARRIVAL and TRANSMIT_STOP.
 - **The end.** The walker's first ARRIVED report is its arrival claim (its time is the
   trial's ``duration_s``); the trial ends when the behaviour finishes or ``timeout_s``
   after it started. Then the robots' true distance is read from the world's ground
@@ -54,7 +54,7 @@ from swarm.sim.channel import ChannelParams
 from swarm.sim.pathloss import tx_power_dbm_for_pl
 from swarm.sim.robot import Pose
 from swarm.sim.scene import RobotStart, Scene
-from swarm.sim.simworld import SimWorld
+from swarm.sim.simworld import Fidelity, SimWorld
 from swarm.sim.world import WorldConfig
 from swarm.testing import collect
 
@@ -92,6 +92,8 @@ class AscentConfig:
     arena_m: float = 14.0
     calibrate: bool = True
     """Calibrate the walker before the trial (else it runs on the nominal calibration)."""
+    fidelity: Fidelity = Fidelity.BYTES
+    """How the bots' radios are simulated (:class:`~swarm.sim.simworld.Fidelity`)."""
 
     def __post_init__(self) -> None:
         room = self.arena_m - 2 * WALL_MARGIN_M
@@ -186,6 +188,7 @@ def _world(setup: AscentSetup) -> SimWorld:
         ),
         world_config=WorldConfig(trace_period_s=TRACE_PERIOD_S if setup.trace else None),
         robot_params=[simulated_robot(setup.seed, TARGET), simulated_robot(setup.seed, WALKER)],
+        fidelity=cfg.fidelity,
     )
 
 

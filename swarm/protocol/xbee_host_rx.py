@@ -34,16 +34,23 @@ from swarm.protocol.message import Message
 from swarm.protocol.xbee_frames import RxPacket16
 from swarm.protocol.xbee_host_values import BeaconSender, HostSettings, RadioStats
 
-__all__ = ["BeaconTracker", "decode_rx"]
+__all__ = ["BeaconTracker", "decode_rx", "decode_rx_data"]
 
 
 def decode_rx(
     frame: RxPacket16, key: SwarmKey | None, settings: HostSettings, stats: RadioStats
 ) -> Message | None:
     """The message ``frame`` carries; None (counted in ``stats``) if there is none."""
+    return decode_rx_data(frame.data, frame.source, key, settings, stats)
+
+
+def decode_rx_data(
+    data: bytes, source: int, key: SwarmKey | None, settings: HostSettings, stats: RadioStats
+) -> Message | None:
+    """:func:`decode_rx` of an RX packet's ``data`` from 16-bit ``source``."""
     stats.rx_packets += 1
     try:
-        message = decode(frame.data, key)
+        message = decode(data, key)
     except ReplayError:
         stats.replayed += 1
         return None
@@ -53,7 +60,7 @@ def decode_rx(
     except ProtocolError:
         stats.decode_errors += 1
         return None
-    if frame.source != settings.mac_for(message.src):
+    if source != settings.mac_for(message.src):
         stats.source_mismatch += 1
         return None
     return message

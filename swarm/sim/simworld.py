@@ -8,12 +8,16 @@ A :class:`SimWorld` owns
 - a :class:`~swarm.sim.medium.Medium` (MAC, airtime, collisions, faults) whose positions
   are the world's ground truth and which advances the world to ``now`` before every
   transmission,
-- one :class:`~swarm.sim.emulator.XBeeEmulator` per robot (robot ``i`` is node ``i``),
-  each behind an in-memory pipe whose host end a bot's radio actor opens as
-  ``emulated://<robot name>``.
+- at ``bytes`` fidelity (the default), one :class:`~swarm.sim.emulator.XBeeEmulator` per
+  robot (robot ``i`` is node ``i``), each behind an in-memory pipe whose host end a bot's
+  radio actor opens as ``emulated://<robot name>``; at ``frames`` fidelity
+  (:class:`Fidelity`), no modules: a bot's radio is a
+  :class:`~swarm.sim.frame_radio.FrameRadio` on the same medium (``frames://<robot name>``,
+  :meth:`SimWorld.frame_radio`).
 
-Bots reach the world only through those two seams: the byte stream of their XBee
-(:meth:`SimWorld.resolve`) and the motor port of their robot (:meth:`SimWorld.motor_port`).
+Bots reach the world only through those two seams: their radio (the byte stream of their
+XBee, :meth:`SimWorld.resolve`, or their frame radio) and the motor port of their robot
+(:meth:`SimWorld.motor_port`).
 Ground truth (:attr:`SimWorld.truth`) is for metrics and plots, never for bot code.
 
 Time is the running event loop's clock, shifted so that the world's clock reads 0 when
@@ -31,14 +35,19 @@ Not guaranteed: a robot name that is not a valid URL host cannot be opened as
 from __future__ import annotations
 
 import asyncio
+import enum
 import logging
 from collections.abc import Sequence
 
 import numpy as np
 
+from swarm.actors.radio_config import RadioConfig
+from swarm.actors.radio_link import RssiSink
 from swarm.errors import ConfigError, UsageError
+from swarm.protocol.codec import SwarmKey
 from swarm.sim.channel import Channel, ChannelParams
 from swarm.sim.emulator import ModuleConfig, XBeeEmulator, emulated_module
+from swarm.sim.frame_radio import FrameAir, FrameRadio
 from swarm.sim.medium import Medium, MediumConfig
 from swarm.sim.motor_port import SimMotorPort
 from swarm.sim.pipe import PipeEnd
@@ -47,9 +56,18 @@ from swarm.sim.scene import Scene, default_scene
 from swarm.sim.world import GroundTruth, World, WorldConfig
 from swarm.transport import ByteStream, PortSpec
 
-__all__ = ["SimWorld"]
+__all__ = ["Fidelity", "SimWorld"]
 
 log = logging.getLogger(__name__)
+
+
+class Fidelity(enum.Enum):
+    """How a simulated bot's radio is modelled (docs/architecture.md, "Radio fidelities")."""
+
+    BYTES = "bytes"
+    """Emulated XBee firmware behind an in-memory serial pipe, and the real radio actor."""
+    FRAMES = "frames"
+    """Frames on the same medium, the serial lines as arithmetic (:mod:`swarm.sim.frame_radio`)."""
 
 
 class SimWorld:
@@ -66,6 +84,7 @@ class SimWorld:
         module_config: ModuleConfig | None = None,
         robot_params: Sequence[RobotParams] | None = None,
         tick_s: float = 0.05,
+        fidelity: Fidelity = Fidelity.BYTES,
     ) -> None:
         if not tick_s > 0:
             raise UsageError(f"SimWorld tick_s must be > 0, got {tick_s}")
@@ -74,6 +93,7 @@ class SimWorld:
             raise ConfigError(f"{self.scene.source}: the scene has no robots")
         self.seed = seed
         self.tick_s = tick_s
+        self.fidelity = fidelity
         world_seq, channel_seq, medium_seq = np.random.SeedSequence(seed).spawn(3)
         self.world = World(
             self.scene,
@@ -91,9 +111,14 @@ class SimWorld:
         )
         self._origin_s: float | None = None
         """Loop time at which the world's clock reads 0 (set on first use)."""
+        self._module_config = module_config or ModuleConfig()
+        self.air = FrameAir(self.medium)
+        """The shared delivery of the ``frames`` radios."""
         self._emulators: dict[str, XBeeEmulator] = {}
         self._hosts: dict[str, PipeEnd] = {}
         for node, name in enumerate(self.world.names):
+            if fidelity is Fidelity.FRAMES:
+                continue
             emulator, host = emulated_module(
                 self.medium, node, module_config, name=f"emulated://{name}"
             )
@@ -111,9 +136,35 @@ class SimWorld:
         return self.world.truth
 
     def url(self, robot: str) -> str:
-        """The port URL a bot's radio opens to reach this robot's emulated XBee."""
+        """The radio URL of this robot's XBee: ``emulated://`` or ``frames://`` by fidelity."""
         self._check(robot)
-        return f"emulated://{robot}"
+        return (
+            f"{self.fidelity.value if self.fidelity is Fidelity.FRAMES else 'emulated'}://{robot}"
+        )
+
+    def frame_radio(
+        self,
+        robot: str,
+        config: RadioConfig,
+        *,
+        sampler: RssiSink | None = None,
+        key: SwarmKey | None = None,
+        epoch: int = 0,
+        name: str | None = None,
+    ) -> FrameRadio:
+        """The ``frames`` radio of one robot (a ``ConfigError`` at ``bytes`` fidelity)."""
+        if self.fidelity is not Fidelity.FRAMES:
+            raise ConfigError(
+                f"frames://{robot}: this world runs at {self.fidelity.value} fidelity; "
+                f"its radios are {self.url(robot)}"
+            )
+        if robot not in self.names:
+            raise ConfigError(f"frames://{robot}: {self._unknown(robot)}")
+        node = self.names.index(robot)
+        return FrameRadio(
+            config, self.air, node, self._module_config,
+            sampler=sampler, key=key, epoch=epoch, name=name, label=robot,
+        )  # fmt: skip
 
     def resolve(self, spec: PortSpec) -> ByteStream:
         """The host end of the emulated module named by an ``emulated://`` URL.
@@ -123,16 +174,22 @@ class SimWorld:
         if spec.scheme != "emulated":
             raise UsageError(f"{spec} is not an emulated:// port")
         if spec.path not in self._hosts:
+            if spec.path in self.names:
+                raise ConfigError(
+                    f"emulated://{spec.path}: this world runs at frames fidelity; "
+                    f"its radios are {self.url(spec.path)}"
+                )
             raise ConfigError(f"emulated://{spec.path}: {self._unknown(spec.path)}")
         return self._hosts[spec.path]
 
     def stream(self, robot: str) -> PipeEnd:
-        """The host end of a robot's emulated module."""
-        self._check(robot)
+        """The host end of a robot's emulated module (``bytes`` fidelity)."""
+        self._check_bytes(robot)
         return self._hosts[robot]
 
     def emulator(self, robot: str) -> XBeeEmulator:
-        self._check(robot)
+        """A robot's emulated module (``bytes`` fidelity)."""
+        self._check_bytes(robot)
         return self._emulators[robot]
 
     def motor_port(self, robot: str) -> SimMotorPort:
@@ -172,8 +229,13 @@ class SimWorld:
             self.world.advance_to(world_s)
 
     def _check(self, robot: str) -> None:
-        if robot not in self._hosts:
+        if robot not in self.names:
             raise UsageError(self._unknown(robot))
+
+    def _check_bytes(self, robot: str) -> None:
+        self._check(robot)
+        if self.fidelity is not Fidelity.BYTES:
+            raise UsageError(f"a world at {self.fidelity.value} fidelity has no emulated modules")
 
     def _unknown(self, robot: str) -> str:
         return f"no robot {robot!r} in {self.scene.source}; robots: {', '.join(self.names)}"
