@@ -21,7 +21,7 @@ compare two files); a run that fails is a row with
 its ``error``, and the sweep goes on. A bad file is one ``ConfigError`` naming the file
 and the field.
 
-Not yet: the ``sim`` experiment and the ``frames`` fidelity (both refused with a clear
+Not yet: the ``sim`` experiment (refused with a clear
 error), and running on a Dask cluster.
 """
 
@@ -48,6 +48,7 @@ from swarm.experiments.ascent_results import (
     summarize,
 )
 from swarm.experiments.trials import run_trials
+from swarm.sim.simworld import Fidelity
 
 __all__ = [
     "AXES",
@@ -65,6 +66,9 @@ _Distance = Annotated[float, Field(gt=0)]
 _Seed = Annotated[int, Field(ge=0, le=2**32 - 1)]
 
 
+_Fidelity = Literal["bytes", "frames"]
+
+
 class _Seeds(FileSchema):
     start: _Seed = 1
     count: Annotated[int, Field(ge=1, le=100_000)]
@@ -77,7 +81,7 @@ class SweepFile(FileSchema):
     algorithm: Literal["paper", "ours"] | list[Literal["paper", "ours"]] = "ours"
     distance: _Distance | list[_Distance] = 1.0
     antenna_gain_dbi: float | list[float] = 0.0
-    fidelity: Literal["bytes"] | list[Literal["bytes"]] = "bytes"
+    fidelity: _Fidelity | list[_Fidelity] = "bytes"
     timeout_s: Annotated[float, Field(gt=0)] = 1200.0
     seeds: _Seeds
 
@@ -130,6 +134,7 @@ def sweep_runs(sweep: SweepFile, source: str = "<sweep>") -> list[SweepRun]:
                 distance_m=cell[1],
                 timeout_s=sweep.timeout_s,
                 antenna_gain_dbi=cell[2],
+                fidelity=Fidelity(cell[3]),
             )
         except UsageError as exc:
             raise ConfigError(f"{source}: {exc}") from exc

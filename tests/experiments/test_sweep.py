@@ -50,7 +50,7 @@ def test_lists_are_axes_scalars_are_fixed_and_each_cell_runs_every_seed(tmp_path
         (GRID.replace("[1.0, 3.0]", "[]"), "distance: must not be an empty list"),
         (GRID.replace("[1.0, 3.0]", "0.0"), "distance"),
         (GRID.replace("[1.0, 3.0]", "30.0"), "distance must be within"),
-        (GRID + 'fidelity = "frames"\n', "fidelity"),
+        (GRID + 'fidelity = "atoms"\n', "fidelity"),
         (GRID.replace("start = 7", "start = 4294967295"), "seeds"),
         (GRID.replace("count = 3", "count = 0"), "seeds.count"),
         ("experiment = [", "not valid TOML"),
