@@ -33,7 +33,7 @@ from swarm.bot import Bot, BotSpec, Site, build_bots, running
 from swarm.errors import ConfigError
 from swarm.sim.robot import RobotParams
 from swarm.sim.scene import RobotStart, default_scene
-from swarm.sim.simworld import SimWorld
+from swarm.sim.simworld import Fidelity, SimWorld
 from swarm.survey import StopResult, SurveyPlan, run_survey
 
 __all__ = [
@@ -95,12 +95,14 @@ async def simulated_survey(
     plan: SurveyPlan,
     *,
     seed: int = 1,
+    fidelity: Fidelity = Fidelity.BYTES,
     tx_address: int = TX_ADDRESS,
     rx_address: int = RX_ADDRESS,
     beacon_period_s: float | None = None,
     progress: Progress | None = None,
 ) -> list[StopResult]:
-    """Run ``plan`` in a simulated world with two robots (transmitter and receiver)."""
+    """Run ``plan`` in a simulated world with two robots (transmitter and receiver), whose
+    radios are modelled at ``fidelity``."""
     low, high = simulated_range_m()
     if not low <= plan.nearest_m <= plan.farthest_m <= high:
         raise ConfigError(
@@ -113,7 +115,7 @@ async def simulated_survey(
             RobotStart("rx", _TX_POSE[0] + plan.stops()[0].distance_m, _TX_POSE[1], math.pi),
         ]
     )
-    sim = SimWorld(scene, seed=seed)
+    sim = SimWorld(scene, seed=seed, fidelity=fidelity)
     specs = [
         _spec(tx_address, sim.url("tx"), beacon_period_s, plan),
         _spec(rx_address, sim.url("rx"), beacon_period_s, plan),

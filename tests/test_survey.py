@@ -14,6 +14,7 @@ from swarm.actors.sampler import Window, WindowStatus
 from swarm.cli import main
 from swarm.cli.survey import stop_table
 from swarm.errors import ConfigError
+from swarm.sim.simworld import Fidelity
 from swarm.survey import (
     STATISTICS,
     Direction,
@@ -193,6 +194,16 @@ def test_simulated_survey_uses_the_given_addresses() -> None:
     results = vtime.run(simulated_survey(plan, seed=1, tx_address=0x10, rx_address=0x20))
     assert results[0].window.sender == 0x10
     assert results[0].window.complete
+
+
+def test_a_simulated_survey_reads_the_same_at_both_radio_fidelities() -> None:
+    plan = SurveyPlan(0.4, 2.0, 0.4)
+    readings = {
+        fidelity: [r.window.readings for r in vtime.run(simulated_survey(plan, fidelity=fidelity))]
+        for fidelity in Fidelity
+    }
+    assert readings[Fidelity.FRAMES] == readings[Fidelity.BYTES]
+    assert len(readings[Fidelity.FRAMES]) == 10  # five stops, approaching and going away
 
 
 def test_simulated_survey_reproduces_fig3_shape() -> None:

@@ -31,6 +31,7 @@ from swarm.cli.console import Column, Progress, Table, print_table, progress
 from swarm.cli.outputs import check_writable
 from swarm.cli.prompt import Prompter
 from swarm.errors import ConfigError
+from swarm.sim.simworld import Fidelity
 from swarm.survey import (
     MAX_SAMPLES,
     SPLIT_M,
@@ -119,6 +120,13 @@ def register(sub: Any) -> None:
         "--seed", type=seed, default=None, help="seed of the simulated world (1); not with --port"
     )
     p.add_argument(
+        "--fidelity",
+        choices=[f.value for f in Fidelity],
+        default=None,
+        help="how the simulated radios are modelled: bytes (emulated XBee firmware, the "
+        "real radio actor) or frames (the same air without bytes) (bytes); not with --port",
+    )
+    p.add_argument(
         "--out",
         type=non_empty_path,
         default=Path("out/survey"),
@@ -193,6 +201,8 @@ def _check(args: argparse.Namespace) -> None:
         return
     if args.seed is not None:
         raise ConfigError("--seed seeds the simulated world; it does nothing with --port")
+    if args.fidelity is not None:
+        raise ConfigError("--fidelity is how the simulated radios are modelled; not with --port")
     if args.tx_port is not None and _device(args.tx_port) == _device(args.port):
         raise ConfigError(f"--port and --tx-port both name {_device(args.port)}")
 
@@ -278,6 +288,7 @@ def _survey(
             simulated_survey(
                 plan,
                 seed=seed_,
+                fidelity=Fidelity(args.fidelity or Fidelity.BYTES.value),
                 tx_address=args.tx_address,
                 rx_address=args.address,
                 beacon_period_s=args.beacon_period_s,
