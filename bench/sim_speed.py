@@ -19,7 +19,9 @@ Prints one JSON object per case (``--profile`` writes the top functions to stder
      "beacons_sent_per_bot_per_s": ..., "frames_delivered_per_bot_per_s": ...,
      "frames_heard_per_bot_per_s": ..., "medium": {...}}
 
-``receptions_per_s`` is frames heard (by all bots) per wall-clock second.
+``receptions_per_s`` is frames heard (by all bots) per wall-clock second;
+``cpu_realtime_factor`` divides by the process's CPU time instead, which other work on a
+shared machine disturbs less than the wall clock.
 
 ``frames_delivered`` are the copies the medium handed to a receiving module;
 ``frames_heard`` the ones that then crossed the module's serial line and reached the
@@ -107,9 +109,10 @@ async def _measure_running(
     await asyncio.sleep(period)  # every bot is beaconing now
     heard0, medium0 = _heard(stacks), _counters(sim)
     sent0 = sum(r.stats.beacons_sent for r in radios)
-    start_sim, start_wall = loop.time(), time.perf_counter()
+    start_sim, start_wall, start_cpu = loop.time(), time.perf_counter(), time.process_time()
     await asyncio.sleep(sim_s)
     wall = time.perf_counter() - start_wall
+    cpu = time.process_time() - start_cpu
     simulated = loop.time() - start_sim
     heard = _heard(stacks) - heard0
     sent = sum(r.stats.beacons_sent for r in radios) - sent0
@@ -123,6 +126,7 @@ async def _measure_running(
         "receptions_per_s": round(heard / wall),
         "sim_s": round(simulated, 3),
         "wall_s": round(wall, 3),
+        "cpu_realtime_factor": round(simulated / cpu, 1),
         "beacon_period_s": period,
         "beacons_sent_per_bot_per_s": per_bot_s(sent),
         "frames_delivered_per_bot_per_s": per_bot_s(medium["delivered"]),

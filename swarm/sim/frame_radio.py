@@ -126,12 +126,12 @@ class FrameAir:
 
     def __init__(self, medium: Medium) -> None:
         self.medium = medium
-        self._due: dict[float, list[tuple[Callable[[Heard], None], Heard]]] = {}
+        self._due: dict[float, list[tuple[Callable[[Heard, float], None], Heard]]] = {}
         self._last_data: bytes | None = None
         self._last_message: Message | None = None
 
-    def deliver_at(self, when: float, arrive: Callable[[Heard], None], heard: Heard) -> None:
-        """Call ``arrive(heard)`` at loop time ``when``, with every other arrival due then."""
+    def deliver_at(self, when: float, arrive: Callable[[Heard, float], None], heard: Heard) -> None:
+        """Call ``arrive(heard, when)`` at loop time ``when``, with every other arrival then."""
         batch = self._due.get(when)
         if batch is None:
             batch = self._due[when] = []
@@ -140,7 +140,7 @@ class FrameAir:
 
     def _fire(self, when: float) -> None:
         for arrive, heard in self._due.pop(when):
-            arrive(heard)
+            arrive(heard, when)
 
     def decoded(self, data: bytes) -> Message | None:
         """The message of an unauthenticated copy decoded just before, if ``data`` is its."""
@@ -232,6 +232,7 @@ class FrameRadio(Actor[BeaconControl]):
         self._di: deque[_TxRequest] = deque()
         self._di_bytes = 0
         self._last_seq: dict[int, int] = {}
+        self._loop: asyncio.AbstractEventLoop | None = None
 
     # ------------------------------------------------------------- the medium's Radio
 
@@ -251,8 +252,9 @@ class FrameRadio(Actor[BeaconControl]):
                 return
             self._last_seq[heard.src_node] = heard.mac_seq
         self.module_stats.rx_packets += 1
-        now = asyncio.get_running_loop().time()
-        done = self._line_out.offer(now, RX_FRAME_BYTES + len(heard.data))
+        loop = self._loop
+        assert loop is not None  # attached to the medium only while running
+        done = self._line_out.offer(loop.time(), RX_FRAME_BYTES + len(heard.data))
         if done is None:
             self.module_stats.serial_out_dropped += 1
             return
@@ -317,6 +319,7 @@ class FrameRadio(Actor[BeaconControl]):
     # ------------------------------------------------------------- lifecycle
 
     async def on_start(self) -> None:
+        self._loop = asyncio.get_running_loop()
         self._medium.attach(self)
         self._up = True
 
@@ -433,7 +436,7 @@ class FrameRadio(Actor[BeaconControl]):
         if not request.beacon:
             self.outcomes.publish_nowait(outcome)
 
-    def _arrive(self, heard: Heard) -> None:
+    def _arrive(self, heard: Heard, now: float) -> None:
         """An RX packet's last byte reached the host: decode, RSSI to the sampler, deliver."""
         if not self._up:
             return
@@ -451,7 +454,6 @@ class FrameRadio(Actor[BeaconControl]):
             if heard.source != self._config.mac_for(message.src):
                 stats.source_mismatch += 1
                 return
-        now = asyncio.get_running_loop().time()
         if self.sampler is not None:
             rssi = max(-255, min(0, heard.rssi_dbm))
             self.sampler.offer(RssiObservation(message.src, rssi, now, self._config.channel))
