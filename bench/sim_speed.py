@@ -28,8 +28,12 @@ shared machine disturbs less than the wall clock.
 bot's sampler (a saturated line drops the rest). With ``--repeat N`` the run is
 repeated and the best wall time is reported (all of them in ``wall_s_runs``).
 
-Run: ``.venv/bin/python bench/sim_speed.py [--bots 4 16 64 256] [--fidelity bytes frames]
-[--sim-s S] [--repeat N] [--profile]``.
+With ``--breakdown`` each case runs under cProfile and adds ``profile_shares``: each
+subsystem's share of the run's own time (channel, medium, frame radio, emulator and pipe,
+radio actor, codec, sampler, world, other actors, event loop, built-ins).
+
+Run: ``.venv/bin/python bench/sim_speed.py [--bots 4 16 64 256] [--fidelity frames bytes]
+[--sim-s S] [--repeat N] [--profile] [--breakdown]``.
 """
 
 from __future__ import annotations
@@ -135,15 +139,56 @@ async def _measure_running(
     }
 
 
+_SUBSYSTEMS = (
+    ("channel", ("swarm/sim/channel.py", "swarm/sim/fading.py", "swarm/sim/fields.py",
+                 "swarm/sim/pathloss.py")),
+    ("medium", ("swarm/sim/medium.py",)),
+    ("frame radio", ("swarm/sim/frame_radio.py", "swarm/sim/serial_line.py")),
+    ("emulator and pipe", ("swarm/sim/emulator.py", "swarm/sim/pipe.py")),
+    ("radio actor and XBee host", ("swarm/actors/radio.py", "swarm/actors/serial_link.py",
+                                   "swarm/protocol/xbee")),
+    ("codec", ("swarm/protocol/codec.py", "swarm/protocol/message.py")),
+    ("sampler", ("swarm/actors/sampler.py", "swarm/rssi/")),
+    ("world", ("swarm/sim/world.py", "swarm/sim/robot.py", "swarm/sim/scene.py",
+               "swarm/sim/simworld.py", "swarm/sim/motor_port.py")),
+    ("other actors", ("swarm/actors/", "swarm/motion/", "swarm/behaviour/")),
+    ("event loop", ("asyncio/", "swarm/actors/vtime.py", "heapq")),
+)  # fmt: skip
+
+
+def _shares(prof: cProfile.Profile) -> dict[str, float]:
+    """Each subsystem's share of the profiled run's own time (numpy calls count for their
+    Python caller; C built-ins, such as the loop's heap operations, count as "built-ins")."""
+    totals: dict[str, float] = {}
+    stats = pstats.Stats(prof).stats  # type: ignore[attr-defined]
+    for (path, _line, name), (_cc, _nc, tottime, _ct, _callers) in stats.items():
+        where = path if path != "~" else name
+        label = next(
+            (label for label, parts in _SUBSYSTEMS if any(p in where for p in parts)),
+            "built-ins" if path == "~" else "other",
+        )
+        totals[label] = totals.get(label, 0.0) + tottime
+    whole = sum(totals.values()) or 1.0
+    return {k: round(v / whole, 3) for k, v in sorted(totals.items(), key=lambda kv: -kv[1])}
+
+
 def _measure(
-    bots: int, fidelity: Fidelity, sim_s: float, seed: int, repeat: int, profile: bool
+    bots: int,
+    fidelity: Fidelity,
+    sim_s: float,
+    seed: int,
+    repeat: int,
+    profile: bool,
+    breakdown: bool = False,
 ) -> Result:
     runs: list[Result] = []
     for _ in range(repeat):
-        if profile:
+        if profile or breakdown:
             prof = cProfile.Profile()
-            runs.append(prof.runcall(vtime.run, _run(bots, fidelity, sim_s, seed)))
-            pstats.Stats(prof, stream=sys.stderr).sort_stats("tottime").print_stats(25)
+            result = prof.runcall(vtime.run, _run(bots, fidelity, sim_s, seed))
+            if profile:
+                pstats.Stats(prof, stream=sys.stderr).sort_stats("tottime").print_stats(25)
+            runs.append({**result, "profile_shares": _shares(prof)} if breakdown else result)
         else:
             runs.append(vtime.run(_run(bots, fidelity, sim_s, seed)))
     best = min(runs, key=lambda r: float(r["wall_s"]))  # type: ignore[arg-type]
@@ -162,12 +207,23 @@ def main() -> None:
     parser.add_argument("--seed", type=int, default=1)
     parser.add_argument("--repeat", type=int, default=1, help="runs per size; the best is kept")
     parser.add_argument("--profile", action="store_true", help="top functions to stderr")
+    parser.add_argument(
+        "--breakdown",
+        action="store_true",
+        help="run under cProfile and add each subsystem's share of the time (slower)",
+    )
     args = parser.parse_args()
     for bots in args.bots:
         for fidelity in args.fidelity:
             sim_s = args.sim_s or (20.0 if bots <= 4 else 10.0 if bots <= 16 else 5.0)
             result = _measure(
-                bots, Fidelity(fidelity), sim_s, args.seed, max(1, args.repeat), args.profile
+                bots,
+                Fidelity(fidelity),
+                sim_s,
+                args.seed,
+                max(1, args.repeat),
+                args.profile,
+                args.breakdown,
             )
             print(json.dumps(result), flush=True)
 
