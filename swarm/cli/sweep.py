@@ -3,8 +3,10 @@
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
 import time
+from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
@@ -20,14 +22,15 @@ from swarm.experiments.sweep import (
     run_sweep,
     sweep_runs,
 )
-from swarm.experiments.trials import default_jobs
+from swarm.experiments.sweep_plot import plot_sweep
+from swarm.experiments.trials import Executor, default_jobs, local
 
 __all__ = ["register", "run"]
 
 _DESCRIPTION = """\
 Run every point of a grid of experiment settings over a range of seeds, on a pool of
-worker processes. The sweep file (TOML or JSON) names the experiment and its grid: a
-list is an axis, a scalar is fixed, seeds is a range. For example:
+worker processes or on a Dask cluster. The sweep file (TOML or JSON) names the experiment
+and its grid: a list is an axis, a scalar is fixed, seeds is a range. For example:
 
     experiment = "ascent"
     algorithm = ["paper", "ours"]
@@ -40,18 +43,23 @@ Each run is one ascent trial (see `ascent --help`). Its row goes to DIR/results.
 as soon as it finishes, so an interrupted sweep keeps its finished runs, and --resume
 skips the runs already there. At the end it prints, per point of the grid, the runs,
 the success and false-arrival rates and the median and 90th percentile time to true
-success, and writes them to DIR/summary.json (--json prints them). The same file gives
-the same rows, whatever --jobs and however often it was resumed (in the order
-the runs finished).
+success, and writes them to DIR/summary.json (--json prints them), and draws the
+distributions per point (time to true success, final distance, rates) in
+DIR/distributions.png. The same file gives the same rows, whatever --jobs or --cluster
+and however often it was resumed (in the order the runs finished).
 
-Not yet: the sim experiment, the frames fidelity, and --cluster (a Dask cluster).
+--cluster tcp://HOST:8786 sends the runs to a running Dask scheduler instead of the local
+pool (`pip install 'swarm[cluster]'`; start it with `dask scheduler`, and on each machine
+`dask worker tcp://HOST:8786`, with swarm installed at the same version).
+
+Not yet: the sim experiment and the frames fidelity.
 """
 
 
 def register(sub: Any) -> None:
     parser: argparse.ArgumentParser = sub.add_parser(
         "sweep",
-        help="run a grid of seeded experiments from a sweep file, on a process pool",
+        help="run a grid of seeded experiments from a sweep file, on a process pool or a cluster",
         description=_DESCRIPTION,
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
@@ -68,24 +76,40 @@ def register(sub: Any) -> None:
         "--jobs",
         type=integer_in(1, 512),
         default=None,
-        help="worker processes (default: one per core)",
+        help="worker processes of the local pool (default: one per core)",
     )
     add("--resume", action="store_true", help="skip the runs DIR/results.csv already holds")
-    add("--cluster", metavar="URL", default=None, help="a Dask scheduler (not built yet)")
+    add(
+        "--cluster",
+        metavar="URL",
+        default=None,
+        help="run on the Dask scheduler at tcp://HOST:PORT instead of the local pool",
+    )
     add("--json", action="store_true", help="print the per-cell summary as JSON")
     parser.set_defaults(func=run)
 
 
+@contextlib.contextmanager
+def _executor(args: argparse.Namespace) -> Iterator[Executor]:
+    if args.cluster is None:
+        yield local(args.jobs if args.jobs is not None else default_jobs())
+        return
+    if args.jobs is not None:
+        raise ConfigError("--jobs: the cluster's workers set the parallelism; drop --jobs")
+    from swarm.experiments.cluster import check_address, connect
+
+    check_address(args.cluster)
+    with connect(args.cluster) as cluster:
+        yield cluster
+
+
 def run(args: argparse.Namespace) -> int:
-    if args.cluster is not None:
-        raise ConfigError("--cluster: running on a Dask cluster is not built yet; use --jobs")
     sweep = load_sweep(args.file)
     runs = sweep_runs(sweep, str(args.file))
     out: Path = args.out
-    check_writable("--out", [out / "summary.json"])
-    jobs = args.jobs if args.jobs is not None else default_jobs()
+    check_writable("--out", [out / "summary.json", out / "distributions.png"])
     started = time.perf_counter()
-    with progress("sweep: runs", len(runs)) as bar:
+    with _executor(args) as executor, progress("sweep: runs", len(runs)) as bar:
 
         def note(count: int, total: int, result: TrialResult) -> None:
             verdict = "error" if result.error else "success" if result.success else "no success"
@@ -93,7 +117,7 @@ def run(args: argparse.Namespace) -> int:
                 len(runs) - total + count, f"seed {result.seed} {result.algorithm}: {verdict}"
             )
 
-        new = run_sweep(runs, out, jobs=jobs, resume=args.resume, progress=note)
+        new = run_sweep(runs, out, executor=executor, resume=args.resume, progress=note)
     cells = {run.cell for run in runs}
     rows = [(c, r) for c, r in read_results(out / "results.csv") if c in cells]
     summaries = cell_summaries(rows, sweep.timeout_s)
@@ -108,11 +132,13 @@ def run(args: argparse.Namespace) -> int:
         path.write_text(json.dumps(payload, indent=1) + "\n")
     except OSError as exc:
         raise ConfigError(f"cannot write {path}: {exc.strerror or exc}") from exc
+    title = f"sweep {Path(args.file).name}: {len(rows)} runs"
+    picture = plot_sweep(out / "distributions.png", rows, timeout_s=sweep.timeout_s, title=title)
     if args.json:
         print(json.dumps(payload))
     else:
         print_table(_table(summaries))
-        print(f"wrote {out / 'results.csv'} and {path}")
+        print(f"wrote {out / 'results.csv'}, {path} and {picture}")
     return 0
 
 

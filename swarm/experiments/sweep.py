@@ -10,19 +10,22 @@ list is an axis of the grid; a scalar is fixed; ``seeds`` is a range::
 
 Each point of the grid (a *cell*) times each seed is one run (:class:`SweepRun`): an
 ascent trial (:mod:`swarm.experiments.ascent`) of that seed, numbered by its place in the
-grid (the ``trial`` column). Runs go to a process pool
-(:func:`swarm.experiments.trials.run_trials`); each finished run is appended to
+grid (the ``trial`` column). Runs go to an executor
+(:class:`swarm.experiments.trials.Executor`): this process, a local process pool, or a
+Dask cluster (:mod:`swarm.experiments.cluster`), all driven by the same
+:func:`swarm.experiments.trials.run_trials`; each finished run is appended to
 ``results.csv`` at once, so an interrupted sweep keeps what it finished, and
-``--resume`` skips the (cell, seed) pairs already there.
+``--resume`` skips the (cell, seed) pairs already there. :func:`plot_sweep`
+(:mod:`swarm.experiments.sweep_plot`) draws the distributions per cell.
 
 Guaranteed: a run is a pure function of its cell and seed, so the rows do not depend on
-``jobs`` or on resuming (they are written in the order runs finish: sort by ``trial`` to
-compare two files); a run that fails is a row with
-its ``error``, and the sweep goes on. A bad file is one ``ConfigError`` naming the file
-and the field.
+the executor, on ``jobs`` or on resuming (they are written in the order runs finish: sort
+by ``trial`` to compare two files); a run that fails (it raised, or the cluster lost it)
+is a row with its ``error``, and the sweep goes on. A bad file is one ``ConfigError``
+naming the file and the field.
 
 Not yet: the ``sim`` experiment and the ``frames`` fidelity (both refused with a clear
-error), and running on a Dask cluster.
+error).
 """
 
 from __future__ import annotations
@@ -47,12 +50,14 @@ from swarm.experiments.ascent_results import (
     result_row,
     summarize,
 )
-from swarm.experiments.trials import run_trials
+from swarm.experiments.trials import Executor, run_trials
 
 __all__ = [
     "AXES",
+    "Fidelity",
     "SweepFile",
     "SweepRun",
+    "ascent_config",
     "cell_summaries",
     "load_sweep",
     "read_done",
@@ -60,6 +65,10 @@ __all__ = [
     "run_sweep",
     "sweep_runs",
 ]
+
+Fidelity = Literal["bytes"]
+"""The radio fidelities a sweep may name (a cell's ``fidelity``; :func:`ascent_config`
+passes it on)."""
 
 _Distance = Annotated[float, Field(gt=0)]
 _Seed = Annotated[int, Field(ge=0, le=2**32 - 1)]
@@ -77,7 +86,7 @@ class SweepFile(FileSchema):
     algorithm: Literal["paper", "ours"] | list[Literal["paper", "ours"]] = "ours"
     distance: _Distance | list[_Distance] = 1.0
     antenna_gain_dbi: float | list[float] = 0.0
-    fidelity: Literal["bytes"] | list[Literal["bytes"]] = "bytes"
+    fidelity: Fidelity | list[Fidelity] = "bytes"
     timeout_s: Annotated[float, Field(gt=0)] = 1200.0
     seeds: _Seeds
 
@@ -124,19 +133,26 @@ def sweep_runs(sweep: SweepFile, source: str = "<sweep>") -> list[SweepRun]:
     runs: list[SweepRun] = []
     for algorithm, distance, gain, fidelity in cells:
         cell: Cell = (str(algorithm), float(str(distance)), float(str(gain)), str(fidelity))
-        try:
-            config = AscentConfig(
-                Algorithm(cell[0]),
-                distance_m=cell[1],
-                timeout_s=sweep.timeout_s,
-                antenna_gain_dbi=cell[2],
-            )
-        except UsageError as exc:
-            raise ConfigError(f"{source}: {exc}") from exc
+        config = ascent_config(sweep, cell, source)
         for k in range(sweep.seeds.count):
             seed = sweep.seeds.start + k
             runs.append(SweepRun(cell, AscentSetup(len(runs), seed, config)))
     return runs
+
+
+def ascent_config(sweep: SweepFile, cell: Cell, source: str = "<sweep>") -> AscentConfig:
+    """The configuration of every ascent trial of ``cell`` (the one place that maps a
+    cell's axes, the fidelity among them, to the experiment's settings)."""
+    algorithm, distance_m, gain_dbi, _fidelity = cell
+    try:
+        return AscentConfig(
+            Algorithm(algorithm),
+            distance_m=distance_m,
+            timeout_s=sweep.timeout_s,
+            antenna_gain_dbi=gain_dbi,
+        )
+    except UsageError as exc:
+        raise ConfigError(f"{source}: {exc}") from exc
 
 
 _CELL_COLUMNS = ("distance_m", "antenna_gain_dbi", "fidelity")
@@ -182,11 +198,11 @@ def run_sweep(
     runs: Sequence[SweepRun],
     out: Path,
     *,
-    jobs: int,
+    executor: Executor,
     resume: bool = False,
     progress: Callable[[int, int, TrialResult], None] | None = None,
 ) -> list[tuple[SweepRun, TrialResult]]:
-    """Run ``runs`` (less those done, with ``resume``), appending rows to
+    """Run ``runs`` (less those done, with ``resume``) on ``executor``, appending rows to
     ``out/results.csv`` as they finish; return the new (run, result) pairs in grid order."""
     path = out / "results.csv"
     done = read_done(path) if resume else set()
@@ -213,7 +229,7 @@ def run_sweep(
         results = run_trials(
             run_trial,
             [run.setup for run in todo],
-            jobs=jobs,
+            executor=executor,
             on_error=failed_run,
             progress=finished,
         )

@@ -1,31 +1,96 @@
-"""Seeded trials, run one after the other or on a pool of worker processes.
+"""Seeded trials, run in this process, on a pool of worker processes, or on a cluster.
 
 An experiment is a list of picklable trial descriptions and a picklable top-level function
-that runs one trial and returns a picklable result. :func:`run_trials` runs them, in this
-process (``jobs=1``) or on ``jobs`` worker processes, and returns the results *in the order
-of the descriptions*, whatever order they finished in, calling ``progress`` as each one ends.
+that runs one trial and returns a picklable result. An :class:`Executor` runs them and
+yields ``(index, result)`` pairs as the trials finish: :class:`Serial` in this process,
+:class:`Pool` on local worker processes, and the Dask executor of
+:mod:`swarm.experiments.cluster` on a distributed cluster. :func:`run_trials` drives any of
+them and returns the results *in the order of the descriptions*, whatever order they
+finished in, calling ``progress`` as each one ends; the sweep drives them the same way.
 
-Guaranteed: the results do not depend on ``jobs`` (each trial is a pure function of its
-description: it builds its own world from its own seed). A trial that raises does not stop
-the others: its result is made by ``on_error`` from the description and the error text.
+Guaranteed: the results do not depend on the executor or on ``jobs`` (each trial is a pure
+function of its description: it builds its own world from its own seed). A trial that
+raises does not stop the others: its result is made by ``on_error`` from the description
+and the error text. An executor yields each index exactly once.
 
-Not guaranteed: the order of the ``progress`` calls, with more than one job.
+Not guaranteed: the order in which trials finish, with more than one job. A worker process
+of the local pool that dies outright (a crash of the interpreter, not an exception) breaks
+the pool and ends the run with that error; on a cluster it is one failed trial.
 """
 
 from __future__ import annotations
 
 import multiprocessing
 import os
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterator, Sequence
 from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
-from typing import TypeVar
+from dataclasses import dataclass
+from typing import Protocol, TypeVar
 
 from swarm.errors import UsageError
 
-__all__ = ["default_jobs", "run_trials"]
+__all__ = ["Executor", "Pool", "Serial", "default_jobs", "guarded", "local", "run_trials"]
 
 D = TypeVar("D")
 R = TypeVar("R")
+
+
+class Executor(Protocol):
+    """Something that runs trials and yields ``(index, result)`` as each one finishes."""
+
+    def map_unordered(
+        self, trial: Callable[[D], R], setups: Sequence[D], on_error: Callable[[D, str], R]
+    ) -> Iterator[tuple[int, R]]: ...
+
+
+@dataclass(frozen=True, slots=True)
+class Serial:
+    """Every trial in this process, one after the other, in order."""
+
+    def map_unordered(
+        self, trial: Callable[[D], R], setups: Sequence[D], on_error: Callable[[D, str], R]
+    ) -> Iterator[tuple[int, R]]:
+        for index, setup in enumerate(setups):
+            yield index, guarded(trial, setup, on_error)
+
+
+@dataclass(frozen=True, slots=True)
+class Pool:
+    """The trials on ``jobs`` local worker processes (forkserver)."""
+
+    jobs: int
+
+    def __post_init__(self) -> None:
+        if self.jobs < 1:
+            raise UsageError(f"jobs must be at least 1, not {self.jobs}")
+
+    def map_unordered(
+        self, trial: Callable[[D], R], setups: Sequence[D], on_error: Callable[[D, str], R]
+    ) -> Iterator[tuple[int, R]]:
+        if not setups:
+            return
+        context = multiprocessing.get_context("forkserver")
+        workers = min(self.jobs, len(setups))
+        with ProcessPoolExecutor(max_workers=workers, mp_context=context) as pool:
+            futures: dict[Future[R], int] = {
+                pool.submit(guarded, trial, setup, on_error): i for i, setup in enumerate(setups)
+            }
+            pending = set(futures)
+            try:
+                while pending:
+                    finished, pending = wait(pending, return_when=FIRST_COMPLETED)
+                    for future in finished:
+                        yield futures[future], future.result()
+            finally:
+                for future in pending:
+                    future.cancel()
+
+
+def local(jobs: int) -> Executor:
+    """:class:`Serial` for one job, else a :class:`Pool` of ``jobs`` processes."""
+    if jobs < 1:
+        raise UsageError(f"jobs must be at least 1, not {jobs}")
+    return Serial() if jobs == 1 else Pool(jobs)
 
 
 def default_jobs() -> int:
@@ -41,40 +106,29 @@ def run_trials(
     setups: Sequence[D],
     *,
     jobs: int = 1,
+    executor: Executor | None = None,
     on_error: Callable[[D, str], R],
     progress: Callable[[int, R], None] | None = None,
 ) -> list[R]:
-    """``[trial(s) for s in setups]``, on ``jobs`` processes; see the module docstring."""
-    if jobs < 1:
-        raise UsageError(f"jobs must be at least 1, not {jobs}")
+    """``[trial(s) for s in setups]``, on ``executor`` (else :func:`local` of ``jobs``);
+    see the module docstring."""
+    runner = executor if executor is not None else local(jobs)
     results: list[R | None] = [None] * len(setups)
     done = 0
-
-    def finish(index: int, result: R) -> None:
-        nonlocal done
+    for index, result in runner.map_unordered(trial, setups, on_error):
+        if results[index] is not None:
+            raise UsageError(f"the executor gave trial {index} twice")
         results[index] = result
         done += 1
         if progress is not None:
             progress(done, result)
-
-    if jobs == 1 or len(setups) <= 1:
-        for index, setup in enumerate(setups):
-            finish(index, _guarded(trial, setup, on_error))
-        return [r for r in results if r is not None]
-    context = multiprocessing.get_context("forkserver")
-    with ProcessPoolExecutor(max_workers=min(jobs, len(setups)), mp_context=context) as pool:
-        futures: dict[Future[R], int] = {
-            pool.submit(_guarded, trial, setup, on_error): i for i, setup in enumerate(setups)
-        }
-        pending = set(futures)
-        while pending:
-            finished, pending = wait(pending, return_when=FIRST_COMPLETED)
-            for future in finished:
-                finish(futures[future], future.result())
+    if done != len(setups):
+        raise UsageError(f"the executor gave {done} results for {len(setups)} trials")
     return [r for r in results if r is not None]
 
 
-def _guarded(trial: Callable[[D], R], setup: D, on_error: Callable[[D, str], R]) -> R:
+def guarded(trial: Callable[[D], R], setup: D, on_error: Callable[[D, str], R]) -> R:
+    """``trial(setup)``, or ``on_error(setup, text)`` if it raises (what the workers run)."""
     try:
         return trial(setup)
     except Exception as exc:  # a failed trial is a result, recorded, and the others go on

@@ -1,15 +1,21 @@
-"""Sweeps: the grid from a file, bad files, rows as runs finish, resuming."""
+"""Sweeps: the grid from a file, bad files, rows as runs finish, resuming, the plot."""
 
 from __future__ import annotations
 
 import json
+import sys
 from pathlib import Path
 
 import pytest
 
 from swarm.cli import main
 from swarm.errors import ConfigError
+from swarm.experiments.ascent_results import TrialResult
 from swarm.experiments.sweep import load_sweep, read_results, run_sweep, sweep_runs
+from swarm.experiments.sweep_plot import cell_labels, plot_sweep
+from swarm.experiments.trials import Serial
+
+PNG = b"\x89PNG\r\n\x1a\n"
 
 GRID = """\
 experiment = "ascent"
@@ -72,16 +78,16 @@ def test_rows_are_written_as_runs_finish_and_a_resume_runs_only_what_is_missing(
     grid = grid.replace("count = 3", "count = 2").replace("timeout_s = 4.0", "timeout_s = 2.0")
     runs = sweep_runs(load_sweep(_file(tmp_path, grid)))
     out = tmp_path / "out"
-    first = run_sweep(runs, out, jobs=1)
+    first = run_sweep(runs, out, executor=Serial())
     assert len(first) == 2
     path = out / "results.csv"
     whole = path.read_text()
     lines = whole.splitlines()
     path.write_text("\n".join(lines[:2]) + "\n")  # as if stopped after the first run
-    again = run_sweep(runs, out, jobs=1, resume=True)
+    again = run_sweep(runs, out, executor=Serial(), resume=True)
     assert [run.setup.seed for run, _ in again] == [8]
     assert path.read_text() == whole  # the same rows, whatever was resumed
-    assert run_sweep(runs, out, jobs=1, resume=True) == []
+    assert run_sweep(runs, out, executor=Serial(), resume=True) == []
     assert [r.seed for _, r in read_results(path)] == [7, 8]
 
 
@@ -91,7 +97,7 @@ def test_a_results_file_that_is_not_a_sweeps_is_refused(tmp_path: Path) -> None:
         read_results(path)
 
 
-def test_the_command_prints_the_cells_and_refuses_a_cluster_for_now(
+def test_the_command_prints_the_cells_and_draws_the_distributions(
     tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:
     grid = GRID.replace('["paper", "ours"]', '"paper"').replace("[1.0, 3.0]", "1.0")
@@ -103,5 +109,53 @@ def test_the_command_prints_the_cells_and_refuses_a_cluster_for_now(
     assert summary["runs"] == 1
     assert summary["cells"][0]["algorithm"] == "paper"
     assert json.loads((out / "summary.json").read_text()) == summary
-    assert main(["sweep", str(path), "--cluster", "tcp://h:8786"]) == 2
-    assert "--cluster" in capsys.readouterr().err
+    assert (out / "distributions.png").read_bytes().startswith(PNG)
+    assert main(["sweep", str(path), "--out", str(out), "--jobs", "1", "--resume"]) == 0
+    assert f"{out / 'distributions.png'}" in capsys.readouterr().out
+
+
+def test_a_sweep_whose_runs_all_failed_still_gets_its_picture(tmp_path: Path) -> None:
+    cells = [("ours", 1.0, 0.0, "bytes"), ("paper", 1.0, 0.0, "bytes")]
+    pairs = [(c, TrialResult.failed(k, 7, c[0], "RuntimeError: boom")) for k, c in enumerate(cells)]
+    out = plot_sweep(tmp_path / "distributions.png", pairs, timeout_s=2.0, title="failed")
+    assert out.read_bytes().startswith(PNG)
+    empty = plot_sweep(tmp_path / "empty.png", [], timeout_s=2.0, title="no rows")
+    assert empty.read_bytes().startswith(PNG)
+
+
+def test_the_cells_are_labelled_by_the_axes_that_vary() -> None:
+    cells = [("ours", 1.0, 0.0, "bytes"), ("ours", 3.0, 0.0, "bytes")]
+    assert cell_labels(cells) == ["ours 1 m", "ours 3 m"]
+    assert cell_labels(cells[:1]) == ["ours"]
+
+
+@pytest.mark.parametrize(
+    ("argv", "expected"),
+    [
+        (["--cluster", "h:8786"], "--cluster: expected a scheduler as tcp://HOST:PORT"),
+        (["--cluster", "tcp://h:99999"], "--cluster: expected a scheduler"),
+        (["--cluster", "tcp://h:8786", "--jobs", "2"], "--jobs: the cluster's workers"),
+    ],
+)
+def test_a_bad_cluster_option_is_one_line(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], argv: list[str], expected: str
+) -> None:
+    path = _file(tmp_path, GRID)
+    assert main(["sweep", str(path), "--out", str(tmp_path / "out"), *argv]) == 2
+    err = capsys.readouterr().err
+    assert expected in err
+    assert len(err.strip().splitlines()) == 1
+
+
+def test_without_dask_the_cluster_option_says_what_to_install(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch
+) -> None:
+    monkeypatch.setitem(sys.modules, "distributed", None)  # import distributed fails
+    path = _file(tmp_path, GRID)
+    argv = ["sweep", str(path), "--out", str(tmp_path / "out"), "--cluster", "tcp://h:8786"]
+    assert main(argv) == 2
+    err = capsys.readouterr().err
+    assert "--cluster" in err
+    assert "pip install 'swarm[cluster]'" in err
+    assert len(err.strip().splitlines()) == 1
+    assert not (tmp_path / "out" / "results.csv").exists()

@@ -1,0 +1,115 @@
+"""``distributions.png``: per point of a sweep's grid, how its runs were distributed.
+
+Three panels share the cells along the x axis, labelled by the axes that vary between them:
+
+- **time to true success**: a box (quartiles, whiskers at 1.5 IQR) and every run's point,
+  over the runs that succeeded; the count under each cell says how many of its runs that is,
+  and a cell without a success says so instead of a box;
+- **final distance**: the same over every run that ran (a failed run has no distance), with
+  the 0.3 m success radius;
+- **rates**: the shares of success, false arrival and failed runs per cell.
+
+Guaranteed: it is drawn from the rows alone (the points' horizontal jitter is seeded), so
+the same rows give the same picture; a sweep whose runs all failed still gets the picture,
+its panels saying that no run succeeded or ran. matplotlib is imported only when drawing.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterable, Sequence
+from pathlib import Path
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+from swarm.errors import ConfigError
+from swarm.experiments.ascent_results import SUCCESS_RADIUS_M, TrialResult
+
+if TYPE_CHECKING:
+    from matplotlib.axes import Axes
+
+    from swarm.experiments.sweep import Cell
+
+__all__ = ["cell_labels", "plot_sweep"]
+
+_AXIS_NAMES = ("", "{:g} m", "{:g} dBi", "{}")
+
+
+def cell_labels(cells: Sequence[Cell]) -> list[str]:
+    """A short label per cell, naming only the axes whose values differ between cells
+    (the algorithm always)."""
+    varying = [k for k in range(4) if k == 0 or len({c[k] for c in cells}) > 1]
+    return [" ".join(_format(k, c[k]) for k in varying) for c in cells]
+
+
+def _format(axis: int, value: object) -> str:
+    return str(value) if axis == 0 else _AXIS_NAMES[axis].format(value)
+
+
+def plot_sweep(
+    out: Path, pairs: Iterable[tuple[Cell, TrialResult]], *, timeout_s: float, title: str
+) -> Path:
+    """Write the picture of a sweep's rows to ``out`` (PNG, SVG or PDF); return ``out``."""
+    from matplotlib.figure import Figure
+
+    cells: dict[Cell, list[TrialResult]] = {}
+    for cell, result in pairs:
+        cells.setdefault(cell, []).append(result)
+    groups = list(cells.values())
+    labels = cell_labels(list(cells))
+    fig = Figure(figsize=(max(6.0, 1.1 * len(groups) + 2.5), 10.0), layout="constrained")
+    time_ax, distance_ax, rate_ax = fig.subplots(3, 1, sharex=True)
+    successes = [[r.duration_s for r in g if r.success] for g in groups]
+    _spread(time_ax, successes, [len(g) for g in groups], "succeeded")
+    time_ax.set(ylabel="time to true success (s)", ylim=(0.0, timeout_s * 1.05))
+    time_ax.axhline(timeout_s, color="grey", ls=":", label=f"timeout {timeout_s:g} s")
+    time_ax.legend(loc="upper right", fontsize=8)
+    distances = [[r.final_distance_m for r in g if not r.error] for g in groups]
+    _spread(distance_ax, distances, [len(g) for g in groups], "ran")
+    distance_ax.axhline(SUCCESS_RADIUS_M, color="tab:green", ls="--", label="success radius")
+    distance_ax.set(ylabel="final distance (m)", ylim=(0.0, None))
+    distance_ax.legend(loc="upper right", fontsize=8)
+    _rates(rate_ax, groups)
+    rate_ax.set_xticks(range(len(groups)), labels, rotation=30 if len(groups) > 6 else 0)
+    fig.suptitle(title)
+    try:
+        fig.savefig(out, dpi=90)
+    except OSError as exc:
+        raise ConfigError(f"cannot write {out}: {exc.strerror or exc}") from exc
+    return out
+
+
+def _spread(ax: Axes, values: Sequence[list[float]], runs: Sequence[int], what: str) -> None:
+    """A box and the points of each cell's ``values``, and how many of its runs they are."""
+    rng = np.random.default_rng(0)
+    filled = [(i, v) for i, v in enumerate(values) if v]
+    if filled:
+        ax.boxplot(
+            [v for _, v in filled],
+            positions=[i for i, _ in filled],
+            widths=0.5,
+            showfliers=False,
+            medianprops={"color": "tab:red"},
+        )
+    for i, v in filled:
+        ax.plot(i + rng.uniform(-0.15, 0.15, len(v)), v, ".", color="tab:blue", alpha=0.6)
+    for i, (v, n) in enumerate(zip(values, runs, strict=True)):
+        note = f"{len(v)}/{n} {what}" if v else f"none of {n} {what}"
+        ax.annotate(note, (i, 0), xytext=(0, 4), textcoords="offset points", ha="center")
+    ax.set_xlim(-0.6, len(values) - 0.4)
+    ax.grid(axis="y", alpha=0.3)
+
+
+def _rates(ax: Axes, groups: Sequence[list[TrialResult]]) -> None:
+    shares = {
+        "success": [sum(r.success for r in g) / len(g) for g in groups],
+        "false arrival": [sum(r.false_arrival for r in g) / len(g) for g in groups],
+        "failed run": [sum(bool(r.error) for r in g) / len(g) for g in groups],
+    }
+    colours = ("tab:green", "tab:orange", "tab:grey")
+    x = np.arange(len(groups))
+    for k, ((name, share), colour) in enumerate(zip(shares.items(), colours, strict=True)):
+        ax.bar(x + (k - 1) * 0.25, share, width=0.25, color=colour, label=name)
+    ax.set(ylabel="share of runs", ylim=(0.0, 1.05))
+    ax.grid(axis="y", alpha=0.3)
+    ax.legend(loc="upper right", fontsize=8)

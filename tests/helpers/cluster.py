@@ -1,0 +1,18 @@
+"""Trials for the executor tests: top-level, so that Dask's workers can import them."""
+
+from __future__ import annotations
+
+import os
+
+
+def exit_on_crash(setup: str) -> str:
+    """``setup`` done, or the worker process ended outright when it is ``"crash"``."""
+    if setup == "crash":
+        os._exit(3)
+    if setup == "raise":
+        raise RuntimeError("boom")
+    return f"done {setup}"
+
+
+def failed(setup: str, error: str) -> str:
+    return f"failed {setup}: {error}"
