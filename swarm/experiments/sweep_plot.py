@@ -3,8 +3,8 @@
 Three panels share the cells along the x axis, labelled by the axes that vary between them:
 
 - **time to true success**: a box (quartiles, whiskers at 1.5 IQR) and every run's point,
-  over the runs that succeeded; the count under each cell says how many of its runs that is,
-  and a cell without a success says so instead of a box;
+  over the runs that succeeded (the axis ends a little above the slowest); the note of
+  each cell says how many of its runs that is, and a cell without a success says so;
 - **final distance**: the same over every run that ran (a failed run has no distance), with
   the 0.3 m success radius;
 - **rates**: the shares of success, false arrival and failed runs per cell.
@@ -57,18 +57,25 @@ def plot_sweep(
         cells.setdefault(cell, []).append(result)
     groups = list(cells.values())
     labels = cell_labels(list(cells))
-    fig = Figure(figsize=(max(6.0, 1.1 * len(groups) + 2.5), 10.0), layout="constrained")
+    fig = Figure(figsize=(max(7.5, 1.1 * len(groups) + 2.5), 10.0), layout="constrained")
     time_ax, distance_ax, rate_ax = fig.subplots(3, 1, sharex=True)
     successes = [[r.duration_s for r in g if r.success] for g in groups]
     _spread(time_ax, successes, [len(g) for g in groups], "succeeded")
-    time_ax.set(ylabel="time to true success (s)", ylim=(0.0, timeout_s * 1.05))
-    time_ax.axhline(timeout_s, color="grey", ls=":", label=f"timeout {timeout_s:g} s")
-    time_ax.legend(loc="upper right", fontsize=8)
+    top_s = max((max(t) for t in successes if t), default=timeout_s)
+    time_ax.set(
+        ylabel="time to true success (s)",
+        ylim=(0.0, min(top_s * 1.3, timeout_s * 1.05)),
+        title=f"Time to true success, of the runs that succeeded (timeout {timeout_s:g} s)",
+    )
     distances = [[r.final_distance_m for r in g if not r.error] for g in groups]
     _spread(distance_ax, distances, [len(g) for g in groups], "ran")
-    distance_ax.axhline(SUCCESS_RADIUS_M, color="tab:green", ls="--", label="success radius")
-    distance_ax.set(ylabel="final distance (m)", ylim=(0.0, None))
-    distance_ax.legend(loc="upper right", fontsize=8)
+    distance_ax.axhline(SUCCESS_RADIUS_M, color="tab:green", ls="--")
+    top_m = max((max(d) for d in distances if d), default=1.0)
+    distance_ax.set(
+        ylabel="final distance (m)",
+        ylim=(0.0, max(top_m, SUCCESS_RADIUS_M) * 1.2),
+        title=f"Final distance, of the runs that ran (dashed: {SUCCESS_RADIUS_M:g} m success)",
+    )
     _rates(rate_ax, groups)
     rate_ax.set_xticks(range(len(groups)), labels, rotation=30 if len(groups) > 6 else 0)
     fig.suptitle(title)
@@ -95,8 +102,9 @@ def _spread(ax: Axes, values: Sequence[list[float]], runs: Sequence[int], what: 
         ax.plot(i + rng.uniform(-0.15, 0.15, len(v)), v, ".", color="tab:blue", alpha=0.6)
     for i, (v, n) in enumerate(zip(values, runs, strict=True)):
         note = f"{len(v)}/{n} {what}" if v else f"none of {n} {what}"
-        ax.annotate(note, (i, 0), xytext=(0, 4), textcoords="offset points", ha="center")
+        ax.text(i, 0.97, note, transform=ax.get_xaxis_transform(), ha="center", va="top")
     ax.set_xlim(-0.6, len(values) - 0.4)
+    ax.title.set_fontsize(10)
     ax.grid(axis="y", alpha=0.3)
 
 
@@ -112,4 +120,4 @@ def _rates(ax: Axes, groups: Sequence[list[TrialResult]]) -> None:
         ax.bar(x + (k - 1) * 0.25, share, width=0.25, color=colour, label=name)
     ax.set(ylabel="share of runs", ylim=(0.0, 1.05))
     ax.grid(axis="y", alpha=0.3)
-    ax.legend(loc="upper right", fontsize=8)
+    ax.legend(loc="lower center", bbox_to_anchor=(0.5, 1.0), ncols=3, fontsize=8, frameon=False)
