@@ -99,7 +99,7 @@ def _executor(args: argparse.Namespace) -> Iterator[Executor]:
     from swarm.experiments.cluster import check_address, connect
 
     check_address(args.cluster)
-    with connect(args.cluster) as cluster:
+    with connect(args.cluster, quiet=True) as cluster:
         yield cluster
 
 

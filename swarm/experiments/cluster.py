@@ -19,6 +19,7 @@ Not guaranteed: which worker runs which trial, or the order in which they finish
 
 from __future__ import annotations
 
+import logging
 import re
 import uuid
 from collections.abc import Callable, Iterator, Sequence
@@ -63,21 +64,41 @@ def _distributed(option: str) -> Any:
 
 @contextmanager
 def connect(
-    address: str, *, timeout_s: float = CONNECT_TIMEOUT_S, option: str = "--cluster"
+    address: str,
+    *,
+    timeout_s: float = CONNECT_TIMEOUT_S,
+    option: str = "--cluster",
+    quiet: bool = False,
 ) -> Iterator[DaskCluster]:
-    """A :class:`DaskCluster` on the scheduler at ``address``, closed on leaving."""
+    """A :class:`DaskCluster` on the scheduler at ``address``, closed on leaving.
+
+    ``quiet`` silences the Dask client's own error log until it is closed (it logs a lost
+    scheduler's failed reconnections, which reach the caller as one ``LinkError``)."""
     check_address(address, option)
     distributed = _distributed(option)
+    with _quiet_client_log(quiet):
+        try:
+            client = distributed.Client(address, timeout=timeout_s, set_as_default=False)
+        except (OSError, TimeoutError) as exc:
+            raise LinkError(
+                f"{option} {address}: no Dask scheduler answered within {timeout_s:g} s"
+            ) from exc
+        try:
+            yield DaskCluster(client, address)
+        finally:
+            client.close()
+
+
+@contextmanager
+def _quiet_client_log(quiet: bool) -> Iterator[None]:
+    log = logging.getLogger("distributed.client")  # set up by Dask on import: after it
+    level = log.level
+    if quiet:
+        log.setLevel(logging.CRITICAL)
     try:
-        client = distributed.Client(address, timeout=timeout_s, set_as_default=False)
-    except (OSError, TimeoutError) as exc:
-        raise LinkError(
-            f"{option} {address}: no Dask scheduler answered within {timeout_s:g} s"
-        ) from exc
-    try:
-        yield DaskCluster(client, address)
+        yield
     finally:
-        client.close()
+        log.setLevel(level)
 
 
 @dataclass(frozen=True, slots=True)

@@ -3,7 +3,12 @@
 from __future__ import annotations
 
 import csv
+import json
+import logging
 import socket
+import subprocess
+import sys
+import threading
 from collections.abc import Iterator
 from pathlib import Path
 
@@ -13,7 +18,7 @@ from swarm.cli import main
 from swarm.errors import LinkError
 from swarm.experiments.cluster import connect
 from swarm.experiments.trials import run_trials
-from tests.helpers.cluster import exit_on_crash, failed
+from tests.helpers.cluster import exit_on_crash, failed, sleep_s
 
 dask = pytest.importorskip("dask")
 distributed = pytest.importorskip("distributed")
@@ -95,3 +100,35 @@ def test_an_unreachable_scheduler_is_one_link_error() -> None:
         connect(address, timeout_s=0.5),
     ):
         pass
+
+
+def test_a_lost_scheduler_is_one_link_error_without_the_clients_log(
+    tmp_path: Path, caplog: pytest.LogCaptureFixture
+) -> None:
+    """The scheduler is a process of its own, killed while a task waits (there is no worker):
+    the client tries to reconnect, fails, and that is one LinkError and no log."""
+    address_file = tmp_path / "scheduler.json"
+    command = [sys.executable, "-m", "distributed.cli.dask_scheduler", "--host", "127.0.0.1"]
+    command += ["--port", "0", "--dashboard-address", "127.0.0.1:0"]
+    scheduler = subprocess.Popen([*command, "--scheduler-file", str(address_file)])
+    try:
+        address = _address(address_file, scheduler)
+        with connect(address, timeout_s=1.0, quiet=True) as client:
+            threading.Timer(0.5, scheduler.kill).start()
+            with pytest.raises(LinkError, match="lost the Dask scheduler"):
+                run_trials(sleep_s, [60.0], executor=client, on_error=failed)
+    finally:
+        scheduler.kill()
+        scheduler.wait()
+    client_errors = [r for r in caplog.records if r.name == "distributed.client"]
+    assert [r.getMessage() for r in client_errors if r.levelno >= logging.ERROR] == []
+
+
+def _address(path: Path, process: subprocess.Popen[bytes]) -> str:
+    """The scheduler's address, once it has written its file."""
+    for _ in range(600):
+        if path.exists() and path.stat().st_size:
+            return str(json.loads(path.read_text())["address"])
+        assert process.poll() is None, "the scheduler exited"
+        threading.Event().wait(0.05)
+    raise AssertionError("the scheduler wrote no address in 30 s")

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import os
+import time
 
 
 def exit_on_crash(setup: str) -> str:
@@ -16,3 +17,9 @@ def exit_on_crash(setup: str) -> str:
 
 def failed(setup: str, error: str) -> str:
     return f"failed {setup}: {error}"
+
+
+def sleep_s(setup: float) -> str:
+    """Waits ``setup`` seconds of wall time (a task still running when a test ends it)."""
+    time.sleep(setup)
+    return f"slept {setup}"
