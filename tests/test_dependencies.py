@@ -1,5 +1,6 @@
 """pyproject.toml declares what the code imports: the package's imports are exactly its
-dependencies, and what only tests, benchmarks or scripts import sits in an extra."""
+dependencies (and the ``cluster`` extra, which it imports only when asked to), and what only
+tests, benchmarks or scripts import sits in an extra."""
 
 from __future__ import annotations
 
@@ -56,7 +57,9 @@ def _extra(name: str) -> set[str]:
 
 def test_the_dependencies_are_what_the_package_imports() -> None:
     declared = {_distribution(r) for r in PROJECT["dependencies"]}
-    assert _imported_distributions(["swarm"]) == declared
+    imported = _imported_distributions(["swarm"])
+    assert imported - _extra("cluster") == declared
+    assert imported & _extra("cluster") == {"distributed"}
 
 
 def test_the_test_extra_covers_what_the_tests_import() -> None:
