@@ -1,8 +1,8 @@
 """A simulated Zumy: per-robot parameters, motor response and battery, as pure functions.
 
 This module holds no state and never reads a clock. :class:`swarm.sim.world.World` keeps
-the state of every robot in numpy arrays and calls the vectorised functions here once per
-sub-step.
+the state of every robot in numpy arrays and calls the vectorised functions here, for
+every robot and a whole block of sub-steps at once (:mod:`swarm.sim.substeps`).
 
 Model (every number has its source next to it in :class:`RobotParams`):
 
@@ -54,7 +54,8 @@ __all__ = [
     "REFERENCE_VOLTAGE_V",
     "Pose",
     "RobotParams",
-    "body_step",
+    "body_motion",
+    "displacement",
     "pack_voltage_v",
     "wheel_speed_m_s",
 ]
@@ -217,9 +218,8 @@ def wheel_speed_m_s(
     return result
 
 
-def body_step(
+def body_motion(
     wheel_v_m_s: FloatArray,
-    heading_rad: FloatArray,
     *,
     track_m: FloatArray,
     turn_gain: FloatArray,
@@ -227,21 +227,29 @@ def body_step(
     floor: Floor,
     normal: FloatArray,
 ) -> tuple[FloatArray, FloatArray]:
-    """One sub-step of differential drive: the displacement (N, 2) and heading change (N,).
+    """Differential drive over one sub-step: body speed (...) and heading change (...).
 
-    ``wheel_v_m_s`` is (N, 2), left then right. ``normal`` holds N standard normal draws
-    for the floor's heading noise (see :class:`swarm.sim.scene.Floor`). The displacement
-    follows the mid-step heading.
+    ``wheel_v_m_s`` is (..., 2), left then right; the other arrays broadcast against
+    its leading axes. ``normal`` holds standard normal draws for the floor's heading
+    noise (see :class:`swarm.sim.scene.Floor`), one per robot and sub-step.
     """
-    speed = np.mean(wheel_v_m_s, axis=1)
-    turn = (wheel_v_m_s[:, 1] - wheel_v_m_s[:, 0]) / track_m * turn_gain * dt_s
+    speed: FloatArray = np.mean(wheel_v_m_s, axis=-1)
+    turn = (wheel_v_m_s[..., 1] - wheel_v_m_s[..., 0]) / track_m * turn_gain * dt_s
     variance = floor.heading_noise_rad_per_sqrt_m**2 * np.abs(
         speed
     ) * dt_s + floor.turn_noise_rad_per_sqrt_rad**2 * np.abs(turn)
-    turn = turn + np.sqrt(variance) * normal
-    mid = heading_rad + turn / 2.0
-    step: FloatArray = (speed * dt_s)[:, None] * np.stack([np.cos(mid), np.sin(mid)], axis=1)
-    return step, turn
+    noisy: FloatArray = turn + np.sqrt(variance) * normal
+    return speed, noisy
+
+
+def displacement(
+    speed_m_s: FloatArray, heading_rad: FloatArray, turn_rad: FloatArray, dt_s: float
+) -> FloatArray:
+    """The displacement (..., 2) over one sub-step at ``speed_m_s`` from ``heading_rad``
+    while the heading changes by ``turn_rad``: along the mid-step heading."""
+    mid = heading_rad + turn_rad / 2.0
+    step: FloatArray = (speed_m_s * dt_s)[..., None] * np.stack([np.cos(mid), np.sin(mid)], axis=-1)
+    return step
 
 
 def pack_voltage_v(

@@ -311,6 +311,8 @@ class Geometry:
         :data:`WALLS` order) and which obstacles (N, len(names), in :attr:`names` order)."""
         x, y, r = pos[:, 0:1], pos[:, 1:2], radius[:, None]
         walls = (x < r, x > self.width_m - r, y < r, y > self.height_m - r)
+        if not self.names:
+            return np.concatenate(walls, axis=1), np.zeros((len(pos), 0), dtype=bool)
         return np.concatenate(walls, axis=1), self._obstacle_hits(x, y, r)
 
     def blocked(self, pos: FloatArray, radius: FloatArray) -> BoolArray:
@@ -332,9 +334,10 @@ class Geometry:
 
 
 def disc_overlaps(pos: FloatArray, radius: FloatArray) -> BoolArray:
-    """(N, N), upper triangle only: whether discs i < j overlap (touching is not overlap)."""
-    x, y = pos[:, 0], pos[:, 1]
+    """(..., N, N), upper triangle only: whether discs i < j at ``pos`` (..., N, 2) with
+    ``radius`` (N,) overlap (touching is not overlap)."""
+    x, y = pos[..., 0], pos[..., 1]
     reach = radius[:, None] + radius[None, :]
-    d2 = (x[:, None] - x[None, :]) ** 2 + (y[:, None] - y[None, :]) ** 2
+    d2 = (x[..., :, None] - x[..., None, :]) ** 2 + (y[..., :, None] - y[..., None, :]) ** 2
     overlap: BoolArray = np.triu(d2 < reach * reach, k=1)
     return overlap

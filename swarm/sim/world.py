@@ -10,9 +10,13 @@ Inputs are wheel commands (``set_wheels``, or a motor port via :meth:`World.actu
 A command takes effect at the start of the next sub-step and stays in force until the
 next command: like the real ``zumy_lcm_node``, a robot has no watchdog (docs/hardware.md §2.2).
 
-While every robot is idle (no command, no wheel turning), :meth:`World.advance_to` takes
-the sub-steps in blocks (nobody moves; batteries drain and report as they would), with
-exactly the result of taking them one by one, bit for bit.
+The world advances in blocks: the sub-steps up to ``t`` (at most ``_BLOCK_TICKS`` at a
+time) under the commands in force. :func:`swarm.sim.substeps.plan` computes a block's
+battery, wheels, headings, displacements and battery reports for every robot at once,
+and documents the formulas and the order in which randomness is drawn; the world then
+moves the robots along the displacements, one free stretch at a time, and resolves each
+sub-step in which something would collide on its own. The result does not depend on how
+time is cut into blocks, bit for bit.
 
 Per sub-step, for every robot at once: battery current and terminal voltage; wheel speeds
 follow their targets with a first-order lag (see :mod:`swarm.sim.robot`); body speed and
@@ -39,7 +43,7 @@ Guarantees:
   source (they come from a scene file).
 - Deterministic: the same scene, parameters, seed, commands and times give the same
   result, however the time is cut into ``step`` calls (commands are applied at sub-step
-  boundaries).
+  boundaries). The generator is drawn from in the order :mod:`swarm.sim.substeps` gives.
 - No tunnelling: a robot moves less than its radius per sub-step (checked at start).
 
 Misuse by the caller (an unknown robot, a negative or non-finite step, advancing
@@ -68,8 +72,9 @@ import numpy.typing as npt
 from swarm.arrays import BoolArray, FloatArray, wrap_angle
 from swarm.errors import ConfigError, UsageError
 from swarm.motors import MotorCommand
-from swarm.sim.robot import Pose, RobotParams, body_step, pack_voltage_v, wheel_speed_m_s
+from swarm.sim.robot import Pose, RobotParams, pack_voltage_v
 from swarm.sim.scene import WALLS, Geometry, Scene, disc_overlaps
+from swarm.sim.substeps import COAST_SPEED_M_S, Block, Drive, Fleet, plan
 
 __all__ = [
     "COAST_SPEED_M_S",
@@ -83,14 +88,11 @@ __all__ = [
     "WorldConfig",
 ]
 
-COAST_SPEED_M_S = 0.005
-"""A wheel with no drive whose speed falls below this is at rest (snapped to zero)."""
-
 CONTACT_MARGIN_M = 0.01
 """A contact ends when the gap grows past this; until then, no new collision is recorded."""
 
 _TICK_SLACK = 1e-6  # a time within a millionth of a sub-step of a boundary reaches it
-_IDLE_BLOCK_TICKS = 512  # the idle fast path advances at most this many sub-steps at once
+_BLOCK_TICKS = 512  # the most sub-steps planned at once
 
 
 class HitKind(enum.Enum):
@@ -153,38 +155,21 @@ def _read_only(array: npt.NDArray[np.generic]) -> npt.NDArray[np.generic]:
 class _State:
     """All mutable state of the robots, as arrays of length N (shared with GroundTruth)."""
 
-    def __init__(self, scene: Scene, params: Sequence[RobotParams], config: WorldConfig) -> None:
+    def __init__(self, scene: Scene, params: Sequence[RobotParams], fleet: Fleet) -> None:
         self.scene = scene
-        self.config = config
         self.params = tuple(params)
+        self.fleet = fleet
+        self.substep_s = fleet.substep_s
         self.names = tuple(r.name for r in scene.robots)
         self.index = {name: i for i, name in enumerate(self.names)}
         n = len(self.names)
-
-        def column(field: str) -> FloatArray:
-            return np.array([getattr(p, field) for p in params], dtype=np.float64).reshape(n)
-
-        self.radius = column("radius_m")
-        self.track = column("track_m")
-        self.gain = np.stack([column("left_gain"), column("right_gain")], axis=1).reshape(n, 2)
-        self.turn_gain = column("turn_gain")
-        self.deadband = column("deadband_duty")[:, None]
-        self.low_gain = column("low_duty_gain_m_s")[:, None]
-        self.v_sat = column("saturation_speed_m_s")[:, None]
-        self.lag = (1.0 - np.exp(-config.substep_s / column("motor_time_constant_s")))[:, None]
-        self.capacity_as = column("battery_capacity_mah") * 3.6
-        self.idle_a = column("idle_current_a")
-        self.motor_a = column("motor_current_a")[:, None]
-        self.resistance = column("internal_resistance_ohm")
-        self.voltage_noise = column("voltage_noise_v")
-
         self.pos = np.array([(r.x_m, r.y_m) for r in scene.robots], dtype=np.float64).reshape(n, 2)
         self.heading = np.array([r.heading_rad for r in scene.robots], dtype=np.float64)
         self.heading = wrap_angle(self.heading)
         self.command = np.zeros((n, 2))
         self.wheel_v = np.zeros((n, 2))
-        self.charge = column("initial_charge")
-        self._voltage = pack_voltage_v(self.charge, self.idle_a, self.resistance)
+        self.charge = np.array([p.initial_charge for p in params], dtype=np.float64).reshape(n)
+        self._voltage = pack_voltage_v(self.charge, fleet.idle_a, fleet.resistance)
         self._voltage_of: tuple[FloatArray, FloatArray] | None = None
         self.reported = np.full(n, np.nan)
         self.travelled = np.zeros(n)
@@ -208,14 +193,9 @@ class _State:
     def voltage(self) -> FloatArray:
         """Terminal voltages, computed at the start of the last sub-step."""
         if self._voltage_of is not None:
-            self._voltage = pack_voltage_v(*self._voltage_of, self.resistance)
+            self._voltage = pack_voltage_v(*self._voltage_of, self.fleet.resistance)
             self._voltage_of = None
         return self._voltage
-
-    @voltage.setter
-    def voltage(self, value: FloatArray) -> None:
-        self._voltage = value
-        self._voltage_of = None
 
     def voltage_at(self, charge: FloatArray, current: FloatArray) -> None:
         """Set :attr:`voltage` to the pack voltage at ``charge`` and ``current``, lazily."""
@@ -224,10 +204,6 @@ class _State:
     def changed_motion(self) -> None:
         """Commands or wheel speeds changed: forget :meth:`moving`."""
         self._moving = None
-
-    def idle(self) -> bool:
-        """No robot is commanded to move and every wheel is at rest."""
-        return not (np.count_nonzero(self.command) or np.count_nonzero(self.wheel_v))
 
 
 class GroundTruth:
@@ -374,8 +350,16 @@ class World:
             p if start.initial_charge is None else replace(p, initial_charge=start.initial_charge)
             for p, start in zip(params, scene.robots, strict=True)
         ]
+        carrier_ticks = _ticks(config.carrier_period_s, config.substep_s)
+        fleet = Fleet.of(
+            params,
+            substep_s=config.substep_s,
+            floor=scene.floor,
+            phase=phase_rng.integers(0, carrier_ticks, size=len(params)),
+            period_ticks=carrier_ticks,
+        )
         self._geometry = Geometry(scene)
-        self._s = _State(scene, params, config)
+        self._s = _State(scene, params, fleet)
         self._targets: tuple[tuple[HitKind, str], ...] = (
             *((HitKind.WALL, wall) for wall in WALLS),
             *((HitKind.OBSTACLE, name) for name in self._geometry.names),
@@ -384,17 +368,17 @@ class World:
         self._s.contacts = np.zeros((len(params), len(self._targets)), dtype=bool)
         self._check_starts()
         self._check_substep()
-        self._carrier_ticks = _ticks(config.carrier_period_s, config.substep_s)
         self._trace_ticks = (
             None
             if config.trace_period_s is None
             else _ticks(config.trace_period_s, config.substep_s)
         )
-        self._carrier_phase = phase_rng.integers(0, self._carrier_ticks, size=len(params))
-        self._idle: _Idle | None = None
+        self._drive: Drive | None = None
+        self._settled = False  # wrapping no longer changes any heading
         self.truth = GroundTruth(self._s)
         """The read-only ground-truth view of this world."""
-        self._record_trace()
+        if self._trace_ticks is not None:
+            self._record_trace(0, self._s.pos, self._s.heading)
 
     @property
     def now_s(self) -> float:
@@ -418,7 +402,7 @@ class World:
         command = MotorCommand(left, right)
         self._s.command[self._index(robot)] = (command.left, command.right)
         self._s.changed_motion()
-        self._idle = None
+        self._drive = None
 
     def place(self, robot: str | int, x_m: float, y_m: float, heading_rad: float) -> None:
         """Put a robot down at a pose by hand (the experimenter moving it), wheels stopped.
@@ -431,8 +415,8 @@ class World:
         old_pos, old_heading = s.pos[i].copy(), s.heading[i]
         s.pos[i] = (x_m, y_m)
         s.heading[i] = wrap_angle(heading_rad)
-        walls, obstacles = self._geometry.hits(s.pos, s.radius)
-        overlaps = disc_overlaps(s.pos, s.radius)
+        walls, obstacles = self._geometry.hits(s.pos, s.fleet.radius)
+        overlaps = disc_overlaps(s.pos, s.fleet.radius)
         if walls[i].any() or obstacles[i].any() or overlaps[i].any() or overlaps[:, i].any():
             s.pos[i], s.heading[i] = old_pos, old_heading
             raise UsageError(
@@ -442,7 +426,8 @@ class World:
         s.command[i] = 0.0
         s.wheel_v[i] = 0.0
         s.changed_motion()
-        self._idle = None
+        self._drive = None
+        self._settled = False
         s.contacts[i] = False
 
     def step(self, dt_s: float) -> None:
@@ -456,10 +441,9 @@ class World:
         if not math.isfinite(t_s) or t_s < self._s.now_s:
             raise UsageError(f"cannot advance from {self._s.now_s} s to {t_s!r} s")
         s = self._s
-        last = math.floor(t_s / s.config.substep_s + _TICK_SLACK)
+        last = math.floor(t_s / s.substep_s + _TICK_SLACK)
         while s.tick < last:
-            if not (s.idle() and self._idle_ticks(min(last - s.tick, _IDLE_BLOCK_TICKS))):
-                self._tick()
+            self._advance(min(last - s.tick, _BLOCK_TICKS))
         s.now_s = t_s
 
     def _index(self, robot: str | int) -> int:
@@ -471,7 +455,7 @@ class World:
 
     def _check_starts(self) -> None:
         s, source = self._s, self._s.scene.source
-        walls, obstacles = self._geometry.hits(s.pos, s.radius)
+        walls, obstacles = self._geometry.hits(s.pos, s.fleet.radius)
         for i, j in zip(*np.nonzero(walls), strict=True):
             raise ConfigError(
                 f"{source}: robots[{i}] ({s.names[i]!r}): start overlaps the {WALLS[j]} wall"
@@ -481,14 +465,14 @@ class World:
                 f"{source}: robots[{i}] ({s.names[i]!r}): start overlaps obstacle "
                 f"{self._geometry.names[j]!r}"
             )
-        for i, j in zip(*np.nonzero(disc_overlaps(s.pos, s.radius)), strict=True):
+        for i, j in zip(*np.nonzero(disc_overlaps(s.pos, s.fleet.radius)), strict=True):
             raise ConfigError(
                 f"{source}: robots[{i}] ({s.names[i]!r}) and robots[{j}] ({s.names[j]!r}): "
                 "starts overlap"
             )
 
     def _check_substep(self) -> None:
-        h = self._s.config.substep_s
+        h = self._s.substep_s
         for name, p in zip(self._s.names, self._s.params, strict=True):
             if p.top_speed_m_s * h >= p.radius_m:
                 raise UsageError(
@@ -496,167 +480,129 @@ class World:
                     "in one sub-step"
                 )
 
-    def _tick(self) -> None:
-        self._idle = None
-        s, h = self._s, self._s.config.substep_s
-        s.changed_motion()
-        alive = s.charge > 0.0
-        current = np.where(alive, s.idle_a + (s.motor_a * np.abs(s.command)).sum(axis=1), 0.0)
-        s.voltage = pack_voltage_v(s.charge, current, s.resistance)
-        target = (
-            wheel_speed_m_s(
-                s.command,
-                gain=s.gain,
-                deadband_duty=s.deadband,
-                low_duty_gain_m_s=s.low_gain,
-                saturation_speed_m_s=s.v_sat,
-                voltage_v=s.voltage[:, None],
-            )
-            * alive[:, None]
+    def _advance(self, count: int) -> None:
+        """Up to ``count`` sub-steps under the commands in force (see :func:`plan`)."""
+        s = self._s
+        drive = self._drive
+        if drive is None:
+            drive = self._drive = Drive.of(s.fleet, s.command, s.charge, s.tick)
+        block = plan(
+            s.fleet,
+            drive,
+            tick=s.tick,
+            count=count,
+            charge=s.charge,
+            wheel_v=s.wheel_v,
+            heading=s.heading,
+            settled=self._settled,
+            rng=self._rng,
         )
-        s.wheel_v += (target - s.wheel_v) * s.lag
-        s.wheel_v[(target == 0.0) & (np.abs(s.wheel_v) < COAST_SPEED_M_S)] = 0.0
-        self._move(h)
-        s.charge = np.maximum(s.charge - current * h / s.capacity_as, 0.0)
-        s.tick += 1
-        self._report_voltages()
-        self._record_trace()
+        positions = None
+        if block.steps is not None and block.moved is not None:
+            positions = self._move(block.steps, block.moved)
+        self._trace_block(block, positions)
+        s.voltage_at(block.charges[-2], drive.current)
+        s.charge = block.charges[-1]
+        if block.headings is not None:
+            s.heading = block.headings[-1].copy()
+        self._settled = block.settled
+        if block.wheel_v is not s.wheel_v:
+            s.wheel_v = block.wheel_v
+            s.changed_motion()
+        if len(block.reporters):
+            s.reported[block.reporters] = block.reports
+        s.tick += block.count
+        if block.emptied:
+            self._drive = None
 
-    def _idle_ticks(self, count: int) -> bool:
-        """Up to ``count`` sub-steps at once while every robot is idle; False if none.
+    def _move(self, steps: FloatArray, moved: BoolArray) -> FloatArray:
+        """Move the robots along ``steps``; their positions after each sub-step.
 
-        Exactly what ``count`` calls of :meth:`_tick` would do when no wheel turns:
-        nobody moves, each battery drains by the same amount per sub-step (subtracted
-        one sub-step at a time, as the step-by-step path does), headings are
-        renormalised, and the generator is drawn from in the same order (each
-        sub-step's floor noise, then its battery reports). It stops short of a
-        sub-step in which a draining battery would reach zero, which the step-by-step
-        path then takes. ``tests/sim/test_world.py`` checks both paths agree bit for bit.
+        Stretches without a collision are taken at once; a sub-step in which some robot
+        would hit something is resolved on its own (:meth:`_resolve`), and the stretch
+        looked ahead then grows again from one sub-step.
         """
-        s, n = self._s, len(self._s.names)
-        idle = self._idle
-        if idle is None:
-            idle = self._idle = _Idle.start(s, self._carrier_phase, self._carrier_ticks)
-        first = s.tick + 1
-        if count == 1 and idle.safe_ticks > 0 and first < idle.next_report:
-            # The common case (the world is synced before every transmission): one plain
-            # sub-step, no report, no battery near empty, headings settled.
-            if not idle.settled:
-                return self._idle_block(idle, 1)
-            self._rng.standard_normal(n)  # its floor noise
-            s.voltage_at(s.charge, idle.current)
-            s.charge = s.charge - idle.drain
-            idle.safe_ticks -= 1
-            s.tick = first
-            if self._trace_ticks is not None and first % self._trace_ticks == 0:
-                self._record_trace()
-            return True
-        return self._idle_block(idle, count)
+        s = self._s
+        count = len(steps)
+        rows = np.empty((count + 1, *s.pos.shape))
+        rows[0] = s.pos
+        j, ahead = 0, count
+        while j < count:
+            end = min(count, j + ahead)
+            free = self._free_stretch(rows, steps, j, end)
+            self._took_free(rows[j : j + free + 1], moved[j : j + free])
+            j += free
+            ahead *= 2
+            if j < end:
+                accepted, blocked_by = self._resolve(steps[j])
+                s.travelled += np.hypot(*(accepted - s.pos).T)
+                s.pos = accepted
+                self._record_contacts(blocked_by, (s.tick + j) * s.substep_s)
+                j += 1
+                rows[j] = accepted
+                ahead = 1
+        return rows
 
-    def _idle_block(self, idle: _Idle, count: int) -> bool:
-        """:meth:`_idle_ticks` for any ``count``."""
-        s, n = self._s, len(self._s.names)
-        charges = np.empty((count + 1, n))  # row j: the charge after j sub-steps
-        charges[0] = s.charge
-        charges[1:] = idle.drain
-        np.subtract.accumulate(charges, axis=0, out=charges)
-        safe = (charges[1:] > 0.0) | idle.dead
-        if np.count_nonzero(safe) < safe.size:
-            count = int(np.argmin(safe.all(axis=1)))
-            if count == 0:
-                return False
-            charges = charges[: count + 1]
-        first = s.tick + 1
-        reports = first + count > idle.next_report
-        if reports:
-            self._idle_reports(idle, charges, first, count)
-        else:
-            self._rng.standard_normal(count * n)  # the floor noise of each sub-step
-        headings = [s.heading] if idle.settled else self._idle_headings(idle, count)
-        if self._trace_ticks is not None:
-            for tick in range(first, first + count):
-                if tick % self._trace_ticks == 0:
-                    s.trace_times.append(tick * s.config.substep_s)
-                    s.trace_pos.append(s.pos.copy())
-                    s.trace_heading.append(headings[min(tick - first, len(headings) - 1)].copy())
-        s.voltage_at(charges[count - 1], idle.current)
-        s.charge = charges[count].copy()
-        s.heading = headings[-1]
-        s.tick += count
-        if reports:
-            idle.next_report = _next_report(s.tick, self._carrier_phase, self._carrier_ticks)
-        idle.safe_ticks = _safe_ticks(s.charge, idle.drain)
-        return True
-
-    def _idle_reports(self, idle: _Idle, charges: FloatArray, first: int, count: int) -> None:
-        """The battery reports of ``count`` idle sub-steps from tick ``first`` on."""
-        s, n = self._s, len(self._s.names)
-        ticks = np.arange(first, first + count)
-        due = ((ticks[:, None] + self._carrier_phase) % self._carrier_ticks == 0) & (
-            charges[1:] > 0.0
+    def _free_stretch(self, rows: FloatArray, steps: FloatArray, j: int, end: int) -> int:
+        """Fill ``rows[j + 1 : end + 1]`` with free moves from ``rows[j]``; how many of the
+        sub-steps ``j..end - 1`` are free before the first that collides."""
+        s = self._s
+        stretch = rows[j : end + 1]
+        stretch[1:] = steps[j:end]
+        np.add.accumulate(stretch, axis=0, out=stretch)
+        ahead = stretch[1:]
+        movers = np.flatnonzero(steps[j:end].any(axis=(0, 2)))
+        radius = s.fleet.radius[movers]
+        blocked = self._geometry.blocked(
+            ahead[:, movers].reshape(-1, 2), np.tile(radius, len(ahead))
         )
-        normals = self._rng.standard_normal(count * n + int(due.sum()))
-        used = 0
-        for j in np.flatnonzero(due.any(axis=1)).tolist():
-            d = due[j]
-            k = int(d.sum())
-            start = (j + 1) * n + used  # after the floor noise of sub-steps 0..j
-            voltage = pack_voltage_v(charges[j][d], idle.current[d], s.resistance[d])
-            noise = normals[start : start + k] * s.voltage_noise[d]
-            s.reported[d] = (voltage + noise).astype(np.float32)
-            used += k
+        bad = blocked.reshape(len(ahead), -1).any(axis=1)
+        if len(s.names) > 1:
+            bad |= disc_overlaps(ahead, s.fleet.radius).any(axis=(1, 2))
+        return int(np.argmax(bad)) if bad.any() else len(ahead)
 
-    def _idle_headings(self, idle: _Idle, count: int) -> list[FloatArray]:
-        """Headings after each of up to ``count`` idle sub-steps, until they stop changing.
+    def _took_free(self, rows: FloatArray, moved: BoolArray) -> None:
+        """Commit free sub-steps, from ``rows[0]`` (the present positions) through the
+        rest: distances travelled, and the contacts that end on the way."""
+        s = self._s
+        if not len(moved):
+            return
+        diff = rows[1:] - rows[:-1]
+        travelled = np.concatenate((s.travelled[None], np.hypot(diff[..., 0], diff[..., 1])))
+        s.travelled = np.add.accumulate(travelled, axis=0)[-1]
+        s.pos = rows[-1].copy()
+        if s.contacts.any() and moved.any():
+            s.contacts = s.contacts & self._near(rows[1:][moved]).all(axis=0)
 
-        A sub-step renormalises each heading into [-pi, pi), which may move it by an
-        ulp. The list ends at the first repeat, so entry ``j`` (or the last) is the
-        heading after sub-step ``j``; from then on the headings are settled.
-        """
-        zero = np.zeros_like(self._s.heading)
-        out: list[FloatArray] = []
-        heading = self._s.heading
-        for _ in range(count):
-            nxt = wrap_angle(heading + zero)
-            out.append(nxt)
-            if nxt.tobytes() == heading.tobytes():
-                idle.settled = True
-                break
-            heading = nxt
-        return out
-
-    def _move(self, h: float) -> None:
-        s, floor = self._s, self._s.scene.floor
-        step, turn = body_step(
-            s.wheel_v,
-            s.heading,
-            track_m=s.track,
-            turn_gain=s.turn_gain,
-            dt_s=h,
-            floor=floor,
-            normal=self._rng.standard_normal(len(s.names)),
+    def _near(self, pos: FloatArray) -> BoolArray:
+        """(..., N, targets): what each robot at ``pos`` (..., N, 2) is within the contact
+        margin of."""
+        s = self._s
+        flat = pos.reshape(-1, 2)
+        radius = np.tile(s.fleet.radius, len(flat) // len(s.names))
+        walls, obstacles = self._geometry.hits(flat, radius + CONTACT_MARGIN_M)
+        shape = (*pos.shape[:-1], -1)
+        near = disc_overlaps(pos, s.fleet.radius + CONTACT_MARGIN_M / 2.0)
+        near = near | np.swapaxes(near, -1, -2)
+        result: BoolArray = np.concatenate(
+            (walls.reshape(shape), obstacles.reshape(shape), near), axis=-1
         )
-        if step.any():
-            accepted, blocked_by = self._resolve(step)
-            s.travelled += np.hypot(*(accepted - s.pos).T)
-            s.pos = accepted
-            self._record_contacts(blocked_by)
-        s.heading = wrap_angle(s.heading + turn)
+        return result
 
     def _resolve(self, step: FloatArray) -> tuple[FloatArray, BoolArray]:
         """Positions after collisions, and what blocked or was hit, (N, targets)."""
         s = self._s
         candidate = s.pos + step
-        walls, obstacles = self._geometry.hits(candidate, s.radius)
+        walls, obstacles = self._geometry.hits(candidate, s.fleet.radius)
         pairs = np.zeros((len(s.names), len(s.names)), dtype=bool)
         blocked: BoolArray = np.any(walls, axis=1) | np.any(obstacles, axis=1)
         if blocked.any():
             candidate[blocked] = self._stop_at_contact(
-                s.pos[blocked], step[blocked], s.radius[blocked]
+                s.pos[blocked], step[blocked], s.fleet.radius[blocked]
             )
         moved: BoolArray = np.any(candidate != s.pos, axis=1)
         while len(s.names) > 1:
-            overlaps = disc_overlaps(candidate, s.radius)
+            overlaps = disc_overlaps(candidate, s.fleet.radius)
             if not overlaps.any():
                 break
             pairs |= overlaps
@@ -682,86 +628,38 @@ class World:
         result: FloatArray = start + low[:, None] * step
         return result
 
-    def _record_contacts(self, blocked_by: BoolArray) -> None:
-        """Record contacts that begin now; a contact lasts until the gap exceeds the margin."""
+    def _record_contacts(self, blocked_by: BoolArray, time_s: float) -> None:
+        """Record contacts that begin in the sub-step starting at ``time_s``; a contact
+        lasts until the gap exceeds the margin."""
         s = self._s
         lasting = s.contacts
         if lasting.any():
-            walls, obstacles = self._geometry.hits(s.pos, s.radius + CONTACT_MARGIN_M)
-            near = disc_overlaps(s.pos, s.radius + CONTACT_MARGIN_M / 2.0)
-            lasting = lasting & np.concatenate((walls, obstacles, near | near.T), axis=1)
+            lasting = lasting & self._near(s.pos)
         new = blocked_by & ~s.contacts
         if new.any():
-            time_s = s.tick * s.config.substep_s
             for i, j in np.argwhere(new):
                 kind, other = self._targets[j]
                 x, y = s.pos[i]
                 s.collisions.append(Collision(time_s, s.names[i], kind, other, float(x), float(y)))
         s.contacts = blocked_by | lasting
 
-    def _report_voltages(self) -> None:
-        s = self._s
-        due = ((s.tick + self._carrier_phase) % self._carrier_ticks == 0) & (s.charge > 0.0)
-        if due.any():
-            noise = self._rng.standard_normal(int(due.sum())) * s.voltage_noise[due]
-            s.reported[due] = (s.voltage[due] + noise).astype(np.float32)
+    def _trace_block(self, block: Block, positions: FloatArray | None) -> None:
+        """Trace the poses at the sub-steps of ``block`` that fall on the trace period."""
+        period, first = self._trace_ticks, self._s.tick + 1
+        if period is None:
+            return
+        for tick in range(first + (-first) % period, first + block.count, period):
+            j = tick - self._s.tick
+            pos = self._s.pos if positions is None else positions[j]
+            heading = self._s.heading if block.headings is None else block.headings[j]
+            self._record_trace(tick, pos, heading)
 
-    def _record_trace(self) -> None:
+    def _record_trace(self, tick: int, pos: FloatArray, heading: FloatArray) -> None:
         s = self._s
-        if self._trace_ticks is not None and s.tick % self._trace_ticks == 0:
-            s.trace_times.append(s.tick * s.config.substep_s)
-            s.trace_pos.append(s.pos.copy())
-            s.trace_heading.append(s.heading.copy())
+        s.trace_times.append(tick * s.substep_s)
+        s.trace_pos.append(pos.copy())
+        s.trace_heading.append(heading.copy())
 
 
 def _ticks(period_s: float, substep_s: float) -> int:
     return max(1, round(period_s / substep_s))
-
-
-def _next_report(tick: int, phase: npt.NDArray[np.int64], period_ticks: int) -> int:
-    """The first tick after ``tick`` at which some robot is due to report its battery."""
-    return tick + 1 + int(np.min((-(tick + 1 + phase)) % period_ticks))
-
-
-@dataclass(slots=True)
-class _Idle:
-    """What stays fixed while every robot is idle (cached by :meth:`World._idle_ticks`)."""
-
-    current: FloatArray
-    drain: FloatArray
-    """Charge lost per sub-step."""
-    dead: BoolArray
-    """Robots that drain nothing (an empty battery, or no idle current)."""
-    next_report: int
-    """The first tick at which some robot may report (with a charged battery)."""
-    safe_ticks: int
-    """Sub-steps that surely leave every draining battery above zero."""
-    settled: bool = False
-    """Headings no longer change when renormalised."""
-
-    @classmethod
-    def start(cls, s: _State, phase: npt.NDArray[np.int64], period_ticks: int) -> _Idle:
-        alive = s.charge > 0.0
-        current = np.where(alive, s.idle_a + (s.motor_a * np.abs(s.command)).sum(axis=1), 0.0)
-        drain = current * s.config.substep_s / s.capacity_as
-        return cls(
-            current,
-            drain,
-            drain == 0.0,
-            _next_report(s.tick, phase, period_ticks),
-            _safe_ticks(s.charge, drain),
-        )
-
-
-def _safe_ticks(charge: FloatArray, drain: FloatArray) -> int:
-    """A lower bound on the sub-steps before a draining battery reaches zero.
-
-    Each subtraction of ``drain`` from a charge of at most 1 rounds by less than
-    ``2**-52``, so k of them leave more than ``charge - k * (drain + 2**-52)``; the
-    bound keeps 10 % of that and two sub-steps in hand.
-    """
-    draining = drain > 0.0
-    if not np.count_nonzero(draining):
-        return 1 << 62
-    steps = float(np.min(charge[draining] / (drain[draining] + 2.0**-52)))
-    return max(0, int(0.9 * steps) - 2)

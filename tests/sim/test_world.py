@@ -5,6 +5,7 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from dataclasses import replace
+from typing import Any
 
 import numpy as np
 import pytest
@@ -13,6 +14,8 @@ from hypothesis import strategies as st
 
 from swarm.sim.robot import RobotParams
 from swarm.sim.scene import Circle, Floor, Obstacle, Rectangle, RobotStart, Scene
+from swarm.sim import substeps
+from swarm.sim import world as world_module
 from swarm.sim.world import COAST_SPEED_M_S, HitKind, World, WorldConfig
 from tests.helpers.errors import raises_usage_error
 
@@ -319,9 +322,22 @@ def _state_bytes(w: World) -> list[bytes]:
     return [a.tobytes() for a in arrays] + [extra, w._rng.standard_normal(4).tobytes()]
 
 
-def _idle_and_busy(seed: int, step_by_step: bool) -> tuple[World, int]:
-    """Six drawn robots (one nearly empty) that stop, drive and stop again, at random times;
-    and how many sub-steps the idle fast path took."""
+def _idle_and_busy(
+    seed: int, monkeypatch: pytest.MonkeyPatch, block_ticks: int | None
+) -> tuple[World, list[int]]:
+    """Six drawn robots (one nearly empty) that stop, drive into each other, the post and
+    the walls, and stop again, at random times; and the size of every block the world took
+    (at most ``block_ticks`` sub-steps, if given)."""
+    if block_ticks is not None:
+        monkeypatch.setattr(world_module, "_BLOCK_TICKS", block_ticks)
+    sizes: list[int] = []
+
+    def counted(*args: Any, **kwargs: Any) -> substeps.Block:
+        block = substeps.plan(*args, **kwargs)
+        sizes.append(block.count)
+        return block
+
+    monkeypatch.setattr(world_module, "plan", counted)
     rng = np.random.default_rng(seed)
     robots = tuple(
         RobotStart(f"{i}", 0.4 + 0.3 * (i % 3), 0.4 + 0.4 * (i // 3), float(rng.uniform(-3, 3)),
@@ -331,44 +347,36 @@ def _idle_and_busy(seed: int, step_by_step: bool) -> tuple[World, int]:
     scene = Scene(1.5, 1.5, obstacles=(Circle("post", 1.2, 1.2, 0.1),), robots=robots)
     config = WorldConfig(carrier_period_s=0.13, trace_period_s=0.07 if seed % 2 else None)
     w = World(scene, rng=np.random.default_rng(seed), config=config)
-    fast_ticks = 0
-    fast_path = w._idle_ticks
-
-    def idle_ticks(count: int) -> bool:
-        nonlocal fast_ticks
-        before = w._s.tick
-        took = not step_by_step and fast_path(count)
-        fast_ticks += w._s.tick - before
-        return took
-
-    w._idle_ticks = idle_ticks  # type: ignore[method-assign]
     t = 0.0
     for _ in range(120):
         t += float(rng.choice([0.001, 0.01, 0.037, 0.2, 1.3]))
         w.advance_to(t)
-        if rng.random() < 0.05:
-            w.set_wheels(int(rng.integers(6)), *rng.uniform(-0.3, 0.3, 2).tolist())
-        if rng.random() < 0.2:
+        if rng.random() < 0.3:
+            w.set_wheels(int(rng.integers(6)), *rng.uniform(-0.8, 0.8, 2).tolist())
+        if rng.random() < 0.1:
             for i in range(6):
                 w.set_wheels(i, 0.0, -0.0)
-    return w, fast_ticks
+    return w, sizes
 
 
 @pytest.mark.parametrize("seed", range(3))
-def test_idle_fast_path_matches_the_step_by_step_path_bit_for_bit(seed: int) -> None:
-    fast, fast_ticks = _idle_and_busy(seed, step_by_step=False)
-    slow, none = _idle_and_busy(seed, step_by_step=True)
-    assert fast_ticks > 500  # both paths really ran
-    assert none == 0
-    assert fast.truth.charges()[0] == 0.0  # robot 0's battery ran out on the way
-    assert _state_bytes(fast) == _state_bytes(slow)
+def test_long_blocks_match_one_sub_step_at_a_time_bit_for_bit(
+    seed: int, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    blocks, sizes = _idle_and_busy(seed, monkeypatch, block_ticks=None)
+    single, ones = _idle_and_busy(seed, monkeypatch, block_ticks=1)
+    assert max(sizes) > 100  # long blocks really ran
+    assert set(ones) == {1}
+    assert blocks.truth.charges()[0] == 0.0  # robot 0's battery ran out on the way
+    assert any(c.kind is HitKind.ROBOT for c in blocks.truth.collisions())  # and collided
+    assert _state_bytes(blocks) == _state_bytes(single)
 
 
 def test_idle_world_keeps_reporting_and_draining() -> None:
     w = drive_default(3, [])
     for name in w.names:
         w.set_wheels(name, 0.0, 0.0)
-    w.advance_to(100.0)  # in blocks of idle sub-steps
+    w.advance_to(100.0)  # in long blocks
     before = w.truth.charges()
     w.advance_to(130.0)
     assert np.all(w.truth.charges() < before)
