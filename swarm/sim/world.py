@@ -10,8 +10,8 @@ Inputs are wheel commands (``set_wheels``, or a motor port via :meth:`World.actu
 A command takes effect at the start of the next sub-step and stays in force until the
 next command: like the real ``zumy_lcm_node``, a robot has no watchdog (docs/hardware.md §2.2).
 
-The world advances in blocks: the sub-steps up to ``t`` (at most ``_BLOCK_TICKS`` at a
-time) under the commands in force. :func:`swarm.sim.substeps.plan` computes a block's
+The world advances in blocks: the sub-steps up to ``t`` (at most 512 at a time) under
+the commands in force. :func:`swarm.sim.substeps.plan` computes a block's
 battery, wheels, headings, displacements and battery reports for every robot at once,
 and documents the formulas and the order in which randomness is drawn; the world then
 moves the robots along the displacements, one free stretch at a time, and resolves each

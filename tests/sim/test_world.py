@@ -12,10 +12,10 @@ import pytest
 from hypothesis import HealthCheck, event, given, settings
 from hypothesis import strategies as st
 
-from swarm.sim.robot import RobotParams
-from swarm.sim.scene import Circle, Floor, Obstacle, Rectangle, RobotStart, Scene
 from swarm.sim import substeps
 from swarm.sim import world as world_module
+from swarm.sim.robot import RobotParams
+from swarm.sim.scene import Circle, Floor, Obstacle, Rectangle, RobotStart, Scene
 from swarm.sim.world import COAST_SPEED_M_S, HitKind, World, WorldConfig
 from tests.helpers.errors import raises_usage_error
 
