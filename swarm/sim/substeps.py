@@ -45,6 +45,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 
@@ -169,22 +170,22 @@ class Drive:
         )
 
 
-@dataclass(frozen=True, slots=True, eq=False)
-class Block:
-    """The plan of ``count`` sub-steps. Row ``j`` of an array of ``count + 1`` rows is the
-    state after ``j`` sub-steps; row ``j`` of an array of ``count`` rows, sub-step ``j``."""
+class Block(NamedTuple):
+    """The plan of ``size`` sub-steps. Row ``j`` of an array of ``size + 1`` rows is the
+    state after ``j`` sub-steps; row ``j`` of an array of ``size`` rows, sub-step ``j``.
+    (A named tuple, not a dataclass: one is made per block, and this is cheaper.)"""
 
-    count: int
+    size: int
     charges: FloatArray
-    """(count + 1, N)."""
+    """(size + 1, N)."""
     wheel_v: FloatArray
     """(N, 2): wheel speeds after the block."""
     headings: FloatArray | None
-    """(count + 1, N); ``None`` if no heading changes."""
+    """(size + 1, N); ``None`` if no heading changes."""
     steps: FloatArray | None
-    """(count, N, 2): each sub-step's displacement, if unobstructed; ``None`` if no robot moves."""
+    """(size, N, 2): each sub-step's displacement, if unobstructed; ``None`` if no robot moves."""
     moved: BoolArray | None
-    """(count,): whether some robot's displacement is non-zero (``None`` with no steps)."""
+    """(size,): whether some robot's displacement is non-zero (``None`` with no steps)."""
     reporters: IndexArray
     """The robots that report in this block."""
     reports: FloatArray

@@ -511,7 +511,7 @@ class World:
             s.changed_motion()
         if len(block.reporters):
             s.reported[block.reporters] = block.reports
-        s.tick += block.count
+        s.tick += block.size
         if block.emptied:
             self._drive = None
 
@@ -648,7 +648,7 @@ class World:
         period, first = self._trace_ticks, self._s.tick + 1
         if period is None:
             return
-        for tick in range(first + (-first) % period, first + block.count, period):
+        for tick in range(first + (-first) % period, first + block.size, period):
             j = tick - self._s.tick
             pos = self._s.pos if positions is None else positions[j]
             heading = self._s.heading if block.headings is None else block.headings[j]

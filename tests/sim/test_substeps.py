@@ -92,7 +92,7 @@ def test_a_block_stops_after_the_sub_step_that_empties_a_battery() -> None:
         settled=False,
         rng=np.random.default_rng(0),
     )
-    assert block.count == 4
+    assert block.size == 4
     assert block.emptied
     assert block.charges[-1].tolist() == [0.0, 0.0]
     assert np.all(block.charges[-2] > 0.0)

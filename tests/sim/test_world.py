@@ -334,7 +334,7 @@ def _idle_and_busy(
 
     def counted(*args: Any, **kwargs: Any) -> substeps.Block:
         block = substeps.plan(*args, **kwargs)
-        sizes.append(block.count)
+        sizes.append(block.size)
         return block
 
     monkeypatch.setattr(world_module, "plan", counted)
