@@ -31,8 +31,11 @@ same sequence as taking them sub-step by sub-step. The seeded numbers of every r
 on this order: changing it changes every seeded figure.
 
 Guarantees: a block gives the same result, bit for bit, as the same sub-steps taken in
-shorter blocks (each array operation is either element-wise or, along time, a sequential
-accumulation, never a pairwise sum), so a seeded run does not depend on how time is cut.
+shorter blocks, so a seeded run does not depend on how time is cut: every array operation
+is either element-wise or, along time, a sequential accumulation (never a pairwise sum),
+and the recurrences (wheel lag, heading wrap) run one sub-step at a time. This rests on
+numpy giving an element the same result whatever the shape of the array it is in, which
+``tests/sim/test_world.py`` checks against one sub-step at a time.
 A block stops early after the sub-step in which a battery becomes empty
 (:attr:`Block.emptied`): from then on that robot draws no current and its wheels lose
 their drive, which the next block's :class:`Drive` knows.
@@ -222,6 +225,22 @@ def plan(
         return Block(
             count, charges, wheel_v, headings, None, None, reporters, reports, emptied, settled
         )
+    motion = _motion(fleet, drive, charges, wheel_v, heading, floor_normal, active)
+    return Block(count, charges, *motion[:4], reporters, reports, emptied, motion[4])
+
+
+def _motion(
+    fleet: Fleet,
+    drive: Drive,
+    charges: FloatArray,
+    wheel_v: FloatArray,
+    heading: FloatArray,
+    floor_normal: FloatArray,
+    active: IndexArray,
+) -> tuple[FloatArray, FloatArray, FloatArray | None, BoolArray, bool]:
+    """Wheel speeds after the block, headings, steps (``None``: no robot moves), whether
+    each sub-step moves a robot, and whether the headings settled."""
+    count, n = floor_normal.shape
     wheels = _wheels(fleet, drive, charges, wheel_v, active)
     turn = np.zeros((count, n))
     speed, turn[:, active] = body_motion(
@@ -233,7 +252,7 @@ def plan(
         normal=floor_normal[:, active],
     )
     headings, settled = _headings(heading, turn, count, False)
-    assert headings is not None  # there was a turn to take
+    assert headings is not None  # always computed when there is a turn array
     active_steps = displacement(speed, headings[:-1, active], turn[:, active], fleet.substep_s)
     moved: BoolArray = np.any(active_steps, axis=(1, 2))
     steps = None
@@ -242,9 +261,7 @@ def plan(
         steps[:, active] = active_steps
     wheels_after = wheel_v.copy()
     wheels_after[active] = wheels[-1]
-    return Block(
-        count, charges, wheels_after, headings, steps, moved, reporters, reports, emptied, settled
-    )
+    return wheels_after, headings, steps, moved, settled
 
 
 def _active(drive: Drive, wheel_v: FloatArray) -> IndexArray:
