@@ -115,9 +115,9 @@ def register(sub: Any) -> None:
         "--fidelity",
         choices=[f.value for f in Fidelity],
         default=default.fidelity.value,
-        help="how the radios are simulated: bytes (emulated XBee firmware and the real "
-        "radio actor) or frames (the same medium, frames without bytes; faster) "
-        "(default: %(default)s)",
+        help="how the radios are simulated: frames (frames on the shared medium, no bytes; "
+        "faster) or bytes (emulated XBee firmware under the real radio actor, the reference); "
+        "equivalent for this experiment (default: %(default)s)",
     )
     add(
         "--out",

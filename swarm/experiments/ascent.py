@@ -92,8 +92,9 @@ class AscentConfig:
     arena_m: float = 14.0
     calibrate: bool = True
     """Calibrate the walker before the trial (else it runs on the nominal calibration)."""
-    fidelity: Fidelity = Fidelity.BYTES
-    """How the bots' radios are simulated (:class:`~swarm.sim.simworld.Fidelity`)."""
+    fidelity: Fidelity = Fidelity.FRAMES
+    """How the bots' radios are simulated (:class:`~swarm.sim.simworld.Fidelity`): ``frames``
+    by default, shown equivalent to ``bytes`` for this experiment (docs/ascent.md)."""
 
     def __post_init__(self) -> None:
         room = self.arena_m - 2 * WALL_MARGIN_M

@@ -86,7 +86,7 @@ class SweepFile(FileSchema):
     algorithm: Literal["paper", "ours"] | list[Literal["paper", "ours"]] = "ours"
     distance: _Distance | list[_Distance] = 1.0
     antenna_gain_dbi: float | list[float] = 0.0
-    fidelity: Fidelity | list[Fidelity] = "bytes"
+    fidelity: Fidelity | list[Fidelity] = "frames"
     timeout_s: Annotated[float, Field(gt=0)] = 1200.0
     seeds: _Seeds
 

@@ -48,10 +48,10 @@ def test_lists_are_axes_scalars_are_fixed_and_each_cell_runs_every_seed(tmp_path
     assert len(runs) == 2 * 2 * 3
     cells = list(dict.fromkeys(run.cell for run in runs))
     assert cells == [
-        ("paper", 1.0, -6.0, "bytes"),
-        ("paper", 3.0, -6.0, "bytes"),
-        ("ours", 1.0, -6.0, "bytes"),
-        ("ours", 3.0, -6.0, "bytes"),
+        ("paper", 1.0, -6.0, "frames"),
+        ("paper", 3.0, -6.0, "frames"),
+        ("ours", 1.0, -6.0, "frames"),
+        ("ours", 3.0, -6.0, "frames"),
     ]
     assert [run.setup.seed for run in runs[:3]] == [7, 8, 9]
     assert [run.setup.trial for run in runs] == list(range(12))
