@@ -69,27 +69,26 @@ from collections import deque
 from collections.abc import Callable
 from dataclasses import dataclass
 
-from swarm.actors.base import Actor, MailboxClosed, Overflow, Source
+from swarm.actors.base import MailboxClosed
 from swarm.actors.radio import BeaconControl
 from swarm.actors.radio_config import RadioConfig
 from swarm.actors.radio_link import RssiSink
 from swarm.actors.sampler import RssiObservation
 from swarm.errors import LocalProtocolError
 from swarm.protocol.codec import SwarmKey, encode
-from swarm.protocol.message import BROADCAST, MAX_SEQ, Kind, Message
+from swarm.protocol.message import Kind, Message
 from swarm.protocol.xbee_frames import TxRequest16, TxStatusCode, encode_frame
-from swarm.protocol.xbee_host_rx import BeaconTracker, decode_rx_data
+from swarm.protocol.xbee_host_rx import decode_rx_data
 from swarm.protocol.xbee_host_values import (
-    BeaconSender,
     FailReason,
     Outcome,
-    RadioStats,
     SendFailed,
     Sent,
 )
 from swarm.sim.emulator import SERIAL_BUFFER_BYTES, ModuleConfig
 from swarm.sim.medium import Heard, MacMode, Medium, RadioSettings
 from swarm.sim.serial_line import BufferedLine, Line
+from swarm.sim.sim_radio import SimulatedRadio
 
 __all__ = ["FrameAir", "FrameModuleStats", "FrameRadio", "configured_module"]
 
@@ -177,7 +176,7 @@ class _TxRequest:
     cost: int
 
 
-class FrameRadio(Actor[BeaconControl]):
+class FrameRadio(SimulatedRadio):
     """A bot's radio at ``frames`` fidelity; see the module docstring."""
 
     def __init__(
@@ -193,8 +192,7 @@ class FrameRadio(Actor[BeaconControl]):
         name: str | None = None,
         label: str = "",
     ) -> None:
-        super().__init__(name or f"radio:{config.address}", maxsize=16, policy=Overflow.DROP_OLDEST)
-        self._config = config
+        super().__init__(config, epoch=epoch, name=name)
         self._air = air
         self._medium = air.medium
         self._node = node
@@ -204,18 +202,12 @@ class FrameRadio(Actor[BeaconControl]):
         self._filters_duplicates = MacMode(self._module.mac_mode).filters_duplicates
         self.sampler = sampler
         self.key = key
-        self.epoch = epoch
         self._label = label or str(node)
         rate = config.budget_bytes_per_s(self._module.baud)
         self._line_in = Line(rate)
         self._line_out = BufferedLine(rate, SERIAL_BUFFER_BYTES)
-        self._stats = RadioStats()
         self.module_stats = FrameModuleStats()
-        self.outcomes: Source[Outcome] = Source(f"{self.name}:outcomes")
-        self._receiver: Callable[[Message], None] | None = None
-        self._beacons = BeaconTracker()
         self._rng = random.Random(f"beacons:{config.address}")
-        self._up = False
         # host side
         self._queue: deque[_Request] = deque()
         self._in_flight: dict[int, _Request] = {}
@@ -225,7 +217,6 @@ class FrameRadio(Actor[BeaconControl]):
         self._beacon_period = config.beacon_period_s
         self._beacon_next_t = 0.0
         self._beacon_timer: asyncio.TimerHandle | None = None
-        self._beacon_seq = 0
         # module side
         self._pending: deque[_TxRequest] = deque()
         self._pending_ready = asyncio.Event()
@@ -263,20 +254,8 @@ class FrameRadio(Actor[BeaconControl]):
     # ------------------------------------------------------------- RadioLink
 
     @property
-    def config(self) -> RadioConfig:
-        return self._config
-
-    @property
     def port(self) -> str:
         return f"frames://{self._label}"
-
-    @property
-    def stats(self) -> RadioStats:
-        return self._stats
-
-    @property
-    def connected(self) -> bool:
-        return self._up
 
     @property
     def firmware_version(self) -> int | None:
@@ -286,14 +265,8 @@ class FrameRadio(Actor[BeaconControl]):
     def beaconing(self) -> bool:
         return self._beacon_wanted
 
-    def set_receiver(self, receiver: Callable[[Message], None] | None) -> None:
-        self._receiver = receiver
-
     def send(self, message: Message) -> None:
-        if message.src != self._config.address:
-            raise LocalProtocolError(
-                f"radio {self._config.address} cannot send a message from {message.src}"
-            )
+        self._refuse_foreign(message)
         now = asyncio.get_running_loop().time()
         request = _Request(message, beacon=False)
         if not self._up:
@@ -303,18 +276,6 @@ class FrameRadio(Actor[BeaconControl]):
         else:
             self._queue.append(request)
             self._write(now)
-
-    def start_beacons(self, period_s: float | None = None) -> None:
-        self.inbox.put_nowait(BeaconControl(True, period_s))
-
-    def stop_beacons(self) -> None:
-        self.inbox.put_nowait(BeaconControl(False))
-
-    def beacon_senders(self) -> dict[int, BeaconSender]:
-        return self._beacons.senders()
-
-    def frame_errors(self) -> int:
-        return 0
 
     # ------------------------------------------------------------- lifecycle
 
@@ -400,9 +361,7 @@ class FrameRadio(Actor[BeaconControl]):
         raise LocalProtocolError("all 255 XBee frame ids are in use")
 
     def _take_beacon(self) -> _Request:
-        self._beacon_seq = self._beacon_seq + 1 if self._beacon_seq < MAX_SEQ else 0
-        beacon = Message(Kind.BEACON, self._config.address, BROADCAST, self._beacon_seq, self.epoch)
-        return _Request(beacon, beacon=True)
+        return _Request(self._next_beacon(), beacon=True)
 
     def _on_status(self, frame_id: int, status: int) -> None:
         now = asyncio.get_running_loop().time()
@@ -458,13 +417,9 @@ class FrameRadio(Actor[BeaconControl]):
             rssi = max(-255, min(0, heard.rssi_dbm))
             self.sampler.offer(RssiObservation(message.src, rssi, now, self._config.channel))
         if message.kind is Kind.BEACON:
-            stats.beacons_received += 1
-            self._beacons.track(message)
-        elif self._receiver is not None:
-            stats.delivered += 1
-            self._receiver(message)
+            self._heard_beacon(message)
         else:
-            stats.no_receiver += 1
+            self._deliver(message)
 
     # ------------------------------------------------------------- beacons
 

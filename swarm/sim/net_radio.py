@@ -25,65 +25,40 @@ from __future__ import annotations
 
 import asyncio
 import random
-from collections.abc import Callable
 
-from swarm.actors.base import Actor, Overflow, Source
-from swarm.actors.radio import BeaconControl
 from swarm.actors.radio_config import RadioConfig
 from swarm.errors import LinkError, MailboxClosed, UsageError
-from swarm.protocol.message import BROADCAST, MAX_SEQ, Kind, Message
-from swarm.protocol.xbee_host_rx import BeaconTracker
+from swarm.protocol.message import Kind, Message
 from swarm.protocol.xbee_host_values import (
-    BeaconSender,
     FailReason,
     Outcome,
-    RadioStats,
     SendFailed,
     Sent,
 )
 from swarm.sim.message_net import MessagePort
+from swarm.sim.sim_radio import SimulatedRadio
 
 __all__ = ["NetRadio"]
 
 
-class NetRadio(Actor[BeaconControl]):
+class NetRadio(SimulatedRadio):
     """A :class:`~swarm.actors.radio_link.RadioLink` on a message network port."""
 
     def __init__(
         self, config: RadioConfig, port: MessagePort, *, epoch: int = 0, name: str | None = None
     ) -> None:
-        super().__init__(name or f"radio:{config.address}", maxsize=16, policy=Overflow.DROP_OLDEST)
+        super().__init__(config, epoch=epoch, name=name)
         if port.address != config.address:
             raise UsageError(f"net port {port.address} given to the radio of bot {config.address}")
-        self._config = config
         self._port = port
-        self.epoch = epoch
-        self._stats = RadioStats()
-        self.outcomes: Source[Outcome] = Source(f"{self.name}:outcomes")
-        self._receiver: Callable[[Message], None] | None = None
-        self._beacons = BeaconTracker()
         self._beaconing = False
-        self._beacon_seq = 0
         self._rng = random.Random(f"beacons:{config.address}")
-        self._up = False
 
     # ------------------------------------------------------------- RadioLink
 
     @property
-    def config(self) -> RadioConfig:
-        return self._config
-
-    @property
     def port(self) -> str:
         return f"net://{self._config.address}"
-
-    @property
-    def stats(self) -> RadioStats:
-        return self._stats
-
-    @property
-    def connected(self) -> bool:
-        return self._up
 
     @property
     def firmware_version(self) -> int | None:
@@ -93,27 +68,9 @@ class NetRadio(Actor[BeaconControl]):
     def beaconing(self) -> bool:
         return self._beaconing
 
-    def set_receiver(self, receiver: Callable[[Message], None] | None) -> None:
-        self._receiver = receiver
-
     def send(self, message: Message) -> None:
-        if message.src != self._config.address:
-            raise UsageError(
-                f"radio {self._config.address} cannot send a message from {message.src}"
-            )
+        self._refuse_foreign(message)
         self._transmit(message, beacon=False)
-
-    def start_beacons(self, period_s: float | None = None) -> None:
-        self.inbox.put_nowait(BeaconControl(True, period_s))
-
-    def stop_beacons(self) -> None:
-        self.inbox.put_nowait(BeaconControl(False))
-
-    def beacon_senders(self) -> dict[int, BeaconSender]:
-        return self._beacons.senders()
-
-    def frame_errors(self) -> int:
-        return 0
 
     # -------------------------------------------------------------- lifecycle
 
@@ -152,10 +109,8 @@ class NetRadio(Actor[BeaconControl]):
     # -------------------------------------------------------------- internals
 
     def _beacon(self) -> None:
-        self._beacon_seq = self._beacon_seq + 1 if self._beacon_seq < MAX_SEQ else 0
-        beacon = Message(Kind.BEACON, self._config.address, BROADCAST, self._beacon_seq, self.epoch)
         self._stats.beacons_sent += 1
-        self._transmit(beacon, beacon=True)
+        self._transmit(self._next_beacon(), beacon=True)
 
     def _transmit(self, message: Message, *, beacon: bool) -> None:
         now = asyncio.get_running_loop().time()
@@ -178,10 +133,6 @@ class NetRadio(Actor[BeaconControl]):
     def _arrive(self, message: Message) -> None:
         self._stats.rx_packets += 1
         if message.kind is Kind.BEACON:
-            self._stats.beacons_received += 1
-            self._beacons.track(message)
-        elif self._receiver is not None:
-            self._stats.delivered += 1
-            self._receiver(message)
+            self._heard_beacon(message)
         else:
-            self._stats.no_receiver += 1
+            self._deliver(message)
