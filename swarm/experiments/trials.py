@@ -13,17 +13,23 @@ function of its description: it builds its own world from its own seed). A trial
 raises does not stop the others: its result is made by ``on_error`` from the description
 and the error text. An executor yields each index exactly once.
 
-Not guaranteed: the order in which trials finish, with more than one job. A worker process
-of the local pool that dies outright (a crash of the interpreter, not an exception) breaks
-the pool and ends the run with that error; on a cluster it is one failed trial.
+A worker process of the local pool that dies outright (a crash of the interpreter, not an
+exception) breaks the pool: the trials that were running then are run again, each alone on
+a fresh worker, and the one that takes its worker down again is a failed result (on a
+cluster, Dask's own retries do the same); the others go on. So a trial that crashes its
+process runs up to twice, and one whose crash does not repeat gives its result.
+
+Not guaranteed: the order in which trials finish, with more than one job. The local pool
+keeps at most ``jobs`` trials submitted, so that it knows which were running.
 """
 
 from __future__ import annotations
 
 import multiprocessing
 import os
-from collections.abc import Callable, Iterator, Sequence
+from collections.abc import Callable, Generator, Iterator, Sequence
 from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
+from concurrent.futures.process import BrokenProcessPool
 from dataclasses import dataclass
 from typing import Protocol, TypeVar
 
@@ -67,23 +73,50 @@ class Pool:
     def map_unordered(
         self, trial: Callable[[D], R], setups: Sequence[D], on_error: Callable[[D, str], R]
     ) -> Iterator[tuple[int, R]]:
-        if not setups:
-            return
+        todo = list(range(len(setups)))
+        while todo:
+            suspects = yield from self._run(trial, setups, on_error, todo, self.jobs)
+            for index in suspects:  # one of them took its worker down: run each alone
+                alone = yield from self._run(trial, setups, on_error, [index], 1)
+                if alone:
+                    yield index, on_error(setups[index], _DIED)
+
+    @staticmethod
+    def _run(
+        trial: Callable[[D], R],
+        setups: Sequence[D],
+        on_error: Callable[[D, str], R],
+        todo: list[int],
+        jobs: int,
+    ) -> Generator[tuple[int, R], None, list[int]]:
+        """Run ``todo`` (taking from its front, at most ``jobs`` at a time) on one pool.
+
+        Returns the runs that were in flight when a worker died (the pool is then gone;
+        what was never started stays in ``todo``), or none once ``todo`` is done.
+        """
         context = multiprocessing.get_context("forkserver")
-        workers = min(self.jobs, len(setups))
-        with ProcessPoolExecutor(max_workers=workers, mp_context=context) as pool:
-            futures: dict[Future[R], int] = {
-                pool.submit(guarded, trial, setup, on_error): i for i, setup in enumerate(setups)
-            }
-            pending = set(futures)
+        with ProcessPoolExecutor(max_workers=min(jobs, len(todo)), mp_context=context) as pool:
+            running: dict[Future[R], int] = {}
             try:
-                while pending:
-                    finished, pending = wait(pending, return_when=FIRST_COMPLETED)
+                while todo or running:
+                    while todo and len(running) < jobs:
+                        index = todo.pop(0)
+                        running[pool.submit(guarded, trial, setups[index], on_error)] = index
+                    finished, _ = wait(running, return_when=FIRST_COMPLETED)
                     for future in finished:
-                        yield futures[future], future.result()
+                        index = running.pop(future)
+                        try:
+                            result = future.result()
+                        except BrokenProcessPool:
+                            return sorted([index, *running.values()])
+                        yield index, result
             finally:
-                for future in pending:
+                for future in running:
                     future.cancel()
+        return []
+
+
+_DIED = "the worker process died while running this trial (a crash, not an exception)"
 
 
 def local(jobs: int) -> Executor:

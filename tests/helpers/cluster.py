@@ -23,3 +23,12 @@ def sleep_s(setup: float) -> str:
     """Waits ``setup`` seconds of wall time (a task still running when a test ends it)."""
     time.sleep(setup)
     return f"slept {setup}"
+
+
+def crash_once(marker: str) -> str:
+    """Ends its worker process the first time (leaving the file ``marker``), done after."""
+    if not os.path.exists(marker):
+        with open(marker, "w"):
+            pass
+        os._exit(4)
+    return f"done after a crash: {os.path.basename(marker)}"
