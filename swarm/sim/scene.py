@@ -33,7 +33,10 @@ carries its unit::
     initial_charge = 0.9         # optional, 0..1; otherwise drawn per robot
 
 The file is loaded by :mod:`swarm.config_file` against :class:`SceneFile`, its schema,
-then turned into the frozen :class:`Scene` the rest of the code uses.
+then turned into the frozen :class:`Scene` the rest of the code uses. Shipped scenes
+(``swarm/sim/scenes/``, listed by :func:`scene_names`, described in docs/scenes.md) load by
+name (:func:`named_scene`); :func:`resolve_scene` takes a name or a file's path, as a
+``--scene`` option does.
 
 Guarantees: :func:`load_scene` and :func:`parse_scene` either return a :class:`Scene`
 whose numbers are finite, whose sizes are positive and whose obstacles and robot centres
@@ -59,6 +62,7 @@ from pydantic import AfterValidator, Field, ValidationInfo, field_validator
 
 from swarm.arrays import BoolArray, FloatArray
 from swarm.config_file import FileSchema, fail, load_file, parse_data, parse_text
+from swarm.errors import ConfigError
 
 __all__ = [
     "WALLS",
@@ -73,7 +77,10 @@ __all__ = [
     "default_scene",
     "disc_overlaps",
     "load_scene",
+    "named_scene",
     "parse_scene",
+    "resolve_scene",
+    "scene_names",
 ]
 
 
@@ -151,9 +158,38 @@ def load_scene(path: str | Path) -> Scene:
 
 def default_scene() -> Scene:
     """The default scene: a 6 m x 4 m lab with four robots in the south-west corner."""
-    source = "swarm/sim/scenes/default.toml"
-    text = resources.files("swarm.sim").joinpath("scenes", "default.toml").read_text("utf-8")
+    return named_scene("default")
+
+
+def scene_names() -> tuple[str, ...]:
+    """The scenes shipped with swarm (``swarm/sim/scenes/NAME.toml``), sorted."""
+    folder = resources.files("swarm.sim").joinpath("scenes")
+    return tuple(
+        sorted(p.name[: -len(".toml")] for p in folder.iterdir() if p.name.endswith(".toml"))
+    )
+
+
+def named_scene(name: str) -> Scene:
+    """A shipped scene by name (a ``ConfigError`` listing them for any other name)."""
+    if name not in scene_names():
+        raise ConfigError(
+            f"no scene named {name!r}; the shipped ones are {', '.join(scene_names())}"
+        )
+    source = f"swarm/sim/scenes/{name}.toml"
+    text = resources.files("swarm.sim").joinpath("scenes", f"{name}.toml").read_text("utf-8")
     return _to_scene(parse_text(text, SceneFile, source), source)
+
+
+def resolve_scene(name_or_path: str) -> Scene:
+    """A shipped scene by name, or a scene file (``.toml`` or ``.json``) by path."""
+    if name_or_path in scene_names():
+        return named_scene(name_or_path)
+    if Path(name_or_path).suffix.lower() in (".toml", ".json"):
+        return load_scene(name_or_path)
+    raise ConfigError(
+        f"no scene named {name_or_path!r}: use one of {', '.join(scene_names())}, "
+        "or the path of a .toml or .json scene file"
+    )
 
 
 def parse_scene(data: Mapping[str, object], source: str = "<scene>") -> Scene:

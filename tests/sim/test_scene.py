@@ -18,7 +18,10 @@ from swarm.sim.scene import (
     Scene,
     default_scene,
     load_scene,
+    named_scene,
     parse_scene,
+    resolve_scene,
+    scene_names,
 )
 from swarm.sim.world import World
 
@@ -72,6 +75,30 @@ def test_default_scene_is_a_six_by_four_lab_with_robots() -> None:
 @pytest.mark.parametrize("path", sorted(SCENES.glob("*.toml")), ids=lambda p: p.name)
 def test_every_shipped_scene_builds_a_world(path: Path) -> None:
     World(load_scene(path), rng=np.random.default_rng(0))
+
+
+def test_the_mission_scenes_are_a_long_corridor_and_an_open_hall() -> None:
+    assert set(scene_names()) >= {"default", "corridor", "hall"}
+    corridor, hall = named_scene("corridor"), named_scene("hall")
+    assert (corridor.width_m, corridor.height_m) == (40.0, 2.0)
+    assert (hall.width_m, hall.height_m) == (20.0, 20.0)
+    for scene in (corridor, hall):
+        assert [r.name for r in scene.robots] == [f"{i:02d}" for i in range(1, 9)]
+    assert corridor.robots[0].x_m < 1.0  # the base at the west end
+    assert hall.robots[0].y_m < 1.0  # the base at the middle of the south wall
+    assert hall.robots[0].x_m == 10.0
+
+
+def test_a_scene_option_takes_a_name_or_a_file(tmp_path: Path) -> None:
+    assert resolve_scene("hall") == named_scene("hall")
+    path = write(tmp_path, GOOD)
+    assert resolve_scene(str(path)) == load_scene(path)
+    with pytest.raises(ConfigError, match="use one of corridor, default, hall, or the path"):
+        resolve_scene("atrium")
+    with pytest.raises(ConfigError, match="the shipped ones are corridor, default, hall"):
+        named_scene("atrium")
+    with pytest.raises(ConfigError, match=r"missing\.toml"):
+        resolve_scene(str(tmp_path / "missing.toml"))
 
 
 def test_good_file_parses_every_field(tmp_path: Path) -> None:
