@@ -1,4 +1,4 @@
-"""Regenerate the Python code of the LCM types (swarm/lcmtypes/fearing/) from their schema.
+"""Regenerate the Python code of the LCM types (swarm/lcmtypes/*/) from their schema.
 
 The schema files are swarm/lcmtypes/schema/*.lcm; the code is written by ``lcm-gen`` (shipped
 in the ``lcm`` wheel) with the package prefix ``swarm.lcmtypes``, so ``fearing.base_cmd`` is
@@ -19,7 +19,7 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
 SCHEMA = ROOT / "swarm" / "lcmtypes" / "schema"
-PACKAGES = ("fearing",)
+PACKAGES = ("fearing", "swarm_msgs")
 
 
 def lcm_gen() -> str:

@@ -9,6 +9,7 @@ from pathlib import Path
 import pytest
 
 from swarm.lcmtypes.fearing import base_cmd, carrier_state, header, xbee
+from swarm.lcmtypes.swarm_msgs import pose, state_change
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -39,8 +40,9 @@ def test_every_type_carries_the_zumys_fingerprint(kind: type) -> None:
 def test_the_committed_code_is_what_lcm_gen_writes_from_the_schema(tmp_path: Path) -> None:
     texts = _script().generate(tmp_path)  # type: ignore[attr-defined]
     committed = {
-        f"fearing/{p.name}": p.read_text()
-        for p in sorted((ROOT / "swarm" / "lcmtypes" / "fearing").glob("*.py"))
+        f"{package}/{p.name}": p.read_text()
+        for package in ("fearing", "swarm_msgs")
+        for p in sorted((ROOT / "swarm" / "lcmtypes" / package).glob("*.py"))
     }
     stale = sorted(set(texts.items()) ^ set(committed.items()))
     assert not stale, f"run .venv/bin/python scripts/lcm_gen.py ({sorted({n for n, _ in stale})})"
@@ -60,3 +62,25 @@ def test_a_wheel_command_round_trips_with_its_header() -> None:
     )
     with pytest.raises(ValueError, match="Decode error"):
         carrier_state.decode(cmd.encode())  # another type's fingerprint
+
+
+def test_the_projects_own_types_round_trip() -> None:
+    where = pose()
+    where.bot, where.x_m, where.y_m, where.heading_rad = "02", 1.5, -0.25, 3.0
+    back = pose.decode(where.encode())
+    assert (back.bot, back.x_m, back.y_m, back.heading_rad) == ("02", 1.5, -0.25, 3.0)
+    change = state_change()
+    change.bot, change.machine, change.source, change.dest, change.trigger = (
+        "bot2",
+        "ours_ascent",
+        "measure",
+        "drive",
+        "window",
+    )
+    again = state_change.decode(change.encode())
+    assert (again.machine, again.source, again.dest, again.trigger) == (
+        "ours_ascent",
+        "measure",
+        "drive",
+        "window",
+    )
