@@ -52,7 +52,8 @@ and however often it was resumed (in the order the runs finished).
 pool (`pip install 'swarm[cluster]'`; start it with `dask scheduler`, and on each machine
 `dask worker tcp://HOST:8786`, with swarm installed at the same version).
 
-Not yet: the sim experiment and the frames fidelity.
+fidelity = "frames" (the default) or "bytes" sets how the radios are simulated, and a
+list of both compares them. Not yet: the sim experiment.
 """
 
 
