@@ -63,13 +63,21 @@ from swarm.protocol.xbee_host_values import (
     Sent,
 )
 
-__all__ = ["BeaconSchedule", "SendEnded", "SendRequest", "TxBook"]
+__all__ = ["BeaconSchedule", "SendEnded", "SendRequest", "TxBook", "status_outcome"]
 
 _STATUS_REASONS: dict[int, FailReason] = {
     TxStatusCode.NO_ACK: FailReason.NO_ACK,
     TxStatusCode.CCA_FAILURE: FailReason.CCA_FAILURE,
     TxStatusCode.PURGED: FailReason.PURGED,
 }
+
+
+def status_outcome(message: Message, frame_id: int, status: int, now: float) -> Outcome:
+    """What a module's TX status ``status`` for ``message``'s frame means."""
+    if status == TxStatusCode.SUCCESS:
+        return Sent(message, frame_id, now)
+    reason = _STATUS_REASONS.get(status, FailReason.UNKNOWN_STATUS)
+    return SendFailed(message, reason, now, f"TX status {status}")
 
 
 @dataclass(frozen=True, slots=True)
@@ -166,13 +174,7 @@ class TxBook:
         if entry is None:
             self._stats.unmatched_status += 1
             return
-        message = entry.request.message
-        outcome: Outcome
-        if frame.status == TxStatusCode.SUCCESS:
-            outcome = Sent(message, frame.frame_id, now)
-        else:
-            reason = _STATUS_REASONS.get(frame.status, FailReason.UNKNOWN_STATUS)
-            outcome = SendFailed(message, reason, now, f"TX status {frame.status}")
+        outcome = status_outcome(entry.request.message, frame.frame_id, frame.status, now)
         self._refresh()
         self._finish(entry.request, outcome)
 

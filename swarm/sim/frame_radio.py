@@ -19,10 +19,11 @@ frames, from the same parameters:
   the module's output line (:class:`~swarm.sim.serial_line.BufferedLine`) back and
   ends the request in one outcome (``Sent``, ``NO_ACK``, ``CCA_FAILURE``;
   ``STATUS_TIMEOUT`` if the request or its status was dropped).
-- **Beacons**, as :class:`~swarm.protocol.xbee_host_tx.BeaconSchedule` does: the first
-  at once, then every ``beacon_period_s · (1 ± beacon_jitter)`` (drawn from the same
-  per-bot seed as the radio actor's), a tick skipped while the last beacon is unwritten,
-  a stop at the next tick, no burst after a stall.
+- **Beacons**, by the host core's own :class:`~swarm.protocol.xbee_host_tx.BeaconSchedule`:
+  the first at once, then every ``beacon_period_s · (1 ± beacon_jitter)`` (drawn from the
+  same per-bot seed as the radio actor's), a tick skipped while the last beacon is
+  unwritten, a stop at the next tick, no burst after a stall; TX statuses mean what they
+  mean to the core (:func:`~swarm.protocol.xbee_host_tx.status_outcome`).
 - **Receive.** The medium hands each accepted copy to :meth:`FrameRadio.hear`, in node
   order, at the end of the frame. The module's duplicate filter (``MM`` 0 and 3) runs,
   the RX packet (9 bytes + the data) queues on the module's output line behind what is
@@ -77,13 +78,13 @@ from swarm.actors.sampler import RssiObservation
 from swarm.errors import LocalProtocolError
 from swarm.protocol.codec import SwarmKey, encode
 from swarm.protocol.message import Kind, Message
-from swarm.protocol.xbee_frames import TxRequest16, TxStatusCode, encode_frame
+from swarm.protocol.xbee_frames import TxRequest16, encode_frame
 from swarm.protocol.xbee_host_rx import decode_rx_data
+from swarm.protocol.xbee_host_tx import BeaconSchedule, status_outcome
 from swarm.protocol.xbee_host_values import (
     FailReason,
     Outcome,
     SendFailed,
-    Sent,
 )
 from swarm.sim.emulator import SERIAL_BUFFER_BYTES, ModuleConfig
 from swarm.sim.medium import Heard, MacMode, Medium, RadioSettings
@@ -95,12 +96,6 @@ __all__ = ["FrameAir", "FrameModuleStats", "FrameRadio", "configured_module"]
 RX_FRAME_BYTES = 9
 """Unescaped bytes of an RX-16 frame around its data (and of a TX-16 request)."""
 TX_STATUS_BYTES = 7
-
-_STATUS_REASONS = {
-    TxStatusCode.NO_ACK: FailReason.NO_ACK,
-    TxStatusCode.CCA_FAILURE: FailReason.CCA_FAILURE,
-    TxStatusCode.PURGED: FailReason.PURGED,
-}
 
 
 def configured_module(base: ModuleConfig, config: RadioConfig) -> ModuleConfig:
@@ -212,10 +207,7 @@ class FrameRadio(SimulatedRadio):
         self._queue: deque[_Request] = deque()
         self._in_flight: dict[int, _Request] = {}
         self._next_id = 1
-        self._beacon_wanted = False
-        self._beacon_due = False
-        self._beacon_period = config.beacon_period_s
-        self._beacon_next_t = 0.0
+        self._schedule = BeaconSchedule(config, self._stats, self._rng.random)
         self._beacon_timer: asyncio.TimerHandle | None = None
         # module side
         self._pending: deque[_TxRequest] = deque()
@@ -263,7 +255,7 @@ class FrameRadio(SimulatedRadio):
 
     @property
     def beaconing(self) -> bool:
-        return self._beacon_wanted
+        return self._schedule.wanted
 
     def send(self, message: Message) -> None:
         self._refuse_foreign(message)
@@ -290,7 +282,7 @@ class FrameRadio(SimulatedRadio):
         if self._beacon_timer is not None:
             self._beacon_timer.cancel()
             self._beacon_timer = None
-        self._beacon_due = False
+        self._schedule.end()
         now = asyncio.get_running_loop().time()
         ended = list(self._in_flight.values()) + list(self._queue)
         self._in_flight.clear()
@@ -321,9 +313,8 @@ class FrameRadio(SimulatedRadio):
         while len(self._in_flight) < self._config.max_in_flight:
             if self._queue:
                 request = self._queue.popleft()
-            elif self._beacon_due:
-                self._beacon_due = False
-                request = self._take_beacon()
+            elif (seq := self._schedule.take()) is not None:
+                request = _Request(self._beacon_message(seq), beacon=True)
             else:
                 return
             self._write_one(request, now)
@@ -360,24 +351,17 @@ class FrameRadio(SimulatedRadio):
                 return frame_id
         raise LocalProtocolError("all 255 XBee frame ids are in use")
 
-    def _take_beacon(self) -> _Request:
-        return _Request(self._next_beacon(), beacon=True)
-
     def _on_status(self, frame_id: int, status: int) -> None:
         now = asyncio.get_running_loop().time()
         request = self._in_flight.pop(frame_id, None)
         if request is None:
             self._stats.unmatched_status += 1
             return
-        message = request.message
         outcome: Outcome
         if now > request.deadline:
-            outcome = SendFailed(message, FailReason.STATUS_TIMEOUT, now)
-        elif status == TxStatusCode.SUCCESS:
-            outcome = Sent(message, frame_id, now)
+            outcome = SendFailed(request.message, FailReason.STATUS_TIMEOUT, now)
         else:
-            reason = _STATUS_REASONS.get(TxStatusCode(status), FailReason.UNKNOWN_STATUS)
-            outcome = SendFailed(message, reason, now, f"TX status {status}")
+            outcome = status_outcome(request.message, frame_id, status, now)
         self._finish(request, outcome)
         self._write(now)
 
@@ -424,34 +408,33 @@ class FrameRadio(SimulatedRadio):
     # ------------------------------------------------------------- beacons
 
     def _beacon_control(self, control: BeaconControl) -> None:
-        if control.on:
-            period = control.period_s
-            self._beacon_period = self._config.beacon_period_s if period is None else period
-        was = self._beacon_wanted
-        self._beacon_wanted = control.on
-        if control.on and not was and self._beacon_timer is None:
-            now = asyncio.get_running_loop().time()
-            self._beacon_next_t = now
-            self._beacon_tick()
+        """A beacon switch, as the host core takes it (:class:`BeaconSchedule`)."""
+        schedule = self._schedule
+        if not control.on:
+            schedule.wanted = False  # takes effect at the next tick
+            return
+        schedule.set_period(control.period_s)
+        schedule.wanted = True
+        if schedule.deadline is None:
+            schedule.begin(asyncio.get_running_loop().time())
+            self._after_tick()
 
     def _beacon_tick(self) -> None:
         self._beacon_timer = None
-        if not self._beacon_wanted or not self._up:
+        if not self._up:
+            self._schedule.end()
             return
+        self._schedule.tick(asyncio.get_running_loop().time())
+        self._after_tick()
+
+    def _after_tick(self) -> None:
+        """Write a beacon that fell due, and arm the timer for the schedule's next tick."""
         loop = asyncio.get_running_loop()
-        now = loop.time()
-        if self._beacon_due:
-            self._stats.beacons_skipped += 1
-        else:
-            self._beacon_due = True
-            self._write(now)
-        period = self._beacon_period
-        jitter = self._config.beacon_jitter
-        next_t = self._beacon_next_t + period * (1.0 + jitter * (2.0 * self._rng.random() - 1.0))
-        if next_t - now < -period:
-            next_t = now
-        self._beacon_next_t = next_t
-        self._beacon_timer = loop.call_at(max(now, next_t), self._beacon_tick)
+        if self._schedule.due:
+            self._write(loop.time())
+        deadline = self._schedule.deadline
+        if deadline is not None:
+            self._beacon_timer = loop.call_at(deadline, self._beacon_tick)
 
     # ------------------------------------------------------------- module side
 

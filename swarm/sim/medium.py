@@ -469,7 +469,6 @@ class Medium:
             RX_OPTION_PAN_BROADCAST if frame.options & TX_OPTION_PAN_BROADCAST else 0
         )
         acked = False
-        n = self._n
         heard_by = self._physically_heard(air, overlapping)
         for node, radio in self._order:
             if not heard_by[node]:
@@ -478,9 +477,7 @@ class Medium:
             if not _accepts(rs, s, frame):
                 self._n["filtered"] += 1
                 continue
-            lose, lose_ack, extra, delay_s = (
-                self._faults_for(air.sender, node) if self._faults else _NO_FAULT
-            )
+            lose, lose_ack, extra, delay_s = self._faults_for(air.sender, node)
             if lose:
                 self._n["fault_lost"] += 1
                 continue
@@ -493,11 +490,7 @@ class Medium:
             heard = Heard(
                 s.address, air.rssi_dbm[node], rx_options, frame.data, air.sender, frame.seq
             )
-            if delay_s <= 0:
-                n["delivered"] += 1
-                radio.hear(heard)
-            else:
-                self._deliver(radio, heard, delay_s)
+            self._deliver(radio, heard, delay_s)
             if extra:
                 self._n["duplicated"] += extra
                 duplicate = _as_duplicate(heard)
@@ -526,7 +519,7 @@ class Medium:
                 n["below_sensitivity"] += 1
             elif node in talking:
                 n["half_duplex"] += 1
-            elif overlapping and any(
+            elif any(
                 g.power_dbm[node] >= sens and mine[node] - g.power_dbm[node] < capture
                 for g in overlapping
             ):

@@ -79,7 +79,10 @@ class SimulatedRadio(Actor[BeaconControl]):
     def _next_beacon(self) -> Message:
         """The bot's next beacon (its counter 1, 2, ..., wrapping after ``MAX_SEQ`` to 0)."""
         self._beacon_seq = self._beacon_seq + 1 if self._beacon_seq < MAX_SEQ else 0
-        return Message(Kind.BEACON, self._config.address, BROADCAST, self._beacon_seq, self.epoch)
+        return self._beacon_message(self._beacon_seq)
+
+    def _beacon_message(self, seq: int) -> Message:
+        return Message(Kind.BEACON, self._config.address, BROADCAST, seq, self.epoch)
 
     def _heard_beacon(self, message: Message) -> None:
         self._stats.beacons_received += 1
