@@ -14,6 +14,12 @@ it needs (:meth:`TableMachine._lacks`), raises the facade's ``error`` (a
 nothing. Rows of one trigger and source are tried in table order; the first enabled one
 moves. Callbacks run synchronously inside :meth:`~TableMachine.fire`: no I/O, no awaiting.
 
+A machine with refined states (a state that holds states of its own, as the chain's
+sentry and walker do) passes :class:`Nested` parents with its states: it is then built as a
+``transitions`` ``HierarchicalMachine``, and :attr:`TableMachine.state` is the innermost
+state (an enum member of the parent's own ``Enum``). Rows name innermost states; a history
+is a row per state it may return to, under guards, so the diagram shows it.
+
 Not guaranteed: re-entrancy. An effect must not call :meth:`~TableMachine.fire` on its own
 machine (``transitions`` would queue or nest the call); a composed machine forwards inputs
 to its parts from its own effects, which is fine, since the parts are other machines.
@@ -25,16 +31,17 @@ import enum
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from functools import partial
-from typing import TYPE_CHECKING, Generic, TypeVar
+from typing import TYPE_CHECKING, Any, Generic, TypeVar
 
 from transitions import Machine, MachineError
+from transitions.extensions import HierarchicalMachine
 
 from swarm.errors import UsageError
 
 if TYPE_CHECKING:
     from transitions.core import TransitionConfigDict
 
-__all__ = ["Row", "TableMachine"]
+__all__ = ["Nested", "Row", "States", "TableMachine", "state_config"]
 
 S = TypeVar("S", bound=enum.Enum)
 T = TypeVar("T", bound=enum.StrEnum)
@@ -77,6 +84,42 @@ def _callback(
     return method.__name__ if machine is None else partial(method, machine)
 
 
+@dataclass(frozen=True, slots=True)
+class Nested:
+    """A refined state: ``parent`` holds the states of ``children``, entered at ``initial``."""
+
+    parent: enum.Enum
+    children: type[enum.Enum]
+    initial: enum.Enum
+
+    def config(self) -> dict[str, Any]:
+        return {"name": self.parent, "children": self.children, "initial": self.initial}
+
+
+States = type[enum.Enum] | Sequence["enum.Enum | Nested"]
+"""A machine's states: one ``Enum``, or top-level states and :class:`Nested` parents."""
+
+
+def state_config(states: States) -> list[enum.Enum | dict[str, Any]] | type[enum.Enum]:
+    """``states`` as ``transitions`` takes them."""
+    if isinstance(states, type):
+        return states
+    return [s.config() if isinstance(s, Nested) else s for s in states]
+
+
+def _paths(states: States) -> dict[enum.Enum, str]:
+    """Each innermost state's name in a hierarchical machine (``PARENT_CHILD``)."""
+    if isinstance(states, type):
+        return {s: s.name for s in states}
+    paths: dict[enum.Enum, str] = {}
+    for s in states:
+        if isinstance(s, Nested):
+            paths.update({c: f"{s.parent.name}_{c.name}" for c in s.children})
+        else:
+            paths[s] = s.name
+    return paths
+
+
 class _Model(Generic[S]):
     """The object ``transitions`` drives: it holds the state (and the triggers it binds)."""
 
@@ -91,18 +134,23 @@ class TableMachine(Generic[S, T, In]):
 
     def __init__(
         self,
-        states: type[S],
+        states: States,
         rows: Sequence[Row[S, T, object, In]] | Sequence[TransitionConfigDict],
         *,
         initial: S | None = None,
     ) -> None:
         table = [row.config(self) if isinstance(row, Row) else row for row in rows]
         self._model: _Model[S] = _Model()
-        self._machine = Machine(
+        self._nested = not isinstance(states, type)
+        self._paths = _paths(states)
+        first = next(iter(states))
+        start = initial if initial is not None else first
+        factory = HierarchicalMachine if self._nested else Machine
+        self._machine = factory(
             model=self._model,
-            states=states,
+            states=state_config(states),
             transitions=table,
-            initial=initial if initial is not None else next(iter(states)),
+            initial=start.parent if isinstance(start, Nested) else start,
             auto_transitions=False,
         )
 
@@ -116,7 +164,10 @@ class TableMachine(Generic[S, T, In]):
         if lack is not None:
             raise self.error(f"{self._name(trigger)} needs {lack}")
         try:
-            moved = self._machine.events[trigger].trigger(self._model, inp)
+            if self._nested:
+                moved = self._machine.trigger_event(self._model, trigger.value, inp)
+            else:
+                moved = self._machine.events[trigger].trigger(self._model, inp)
         except MachineError as exc:
             raise self.error(f"{self._name(trigger)} has no move from {self.state.name}") from exc
         if not moved:
@@ -124,11 +175,11 @@ class TableMachine(Generic[S, T, In]):
 
     def can(self, trigger: T) -> bool:
         """True if the table has a row for ``trigger`` from the current state."""
-        return trigger.value in self._machine.get_triggers(self.state)
+        return trigger.value in self.triggers()
 
     def triggers(self) -> list[str]:
         """Triggers that have a move from the current state."""
-        return sorted(self._machine.get_triggers(self.state))
+        return sorted(set(self._machine.get_triggers(self._paths[self.state])))
 
     def _name(self, trigger: T) -> str:
         return f"{type(self).__name__}: '{trigger.value}'"

@@ -12,7 +12,8 @@ says three things, and the table does the rest:
 
 Effects emit actions with :meth:`~MachineBehaviour._emit`; :meth:`handle` and
 :meth:`handle_timer` return what one input or one timer emitted, in order. Each move into
-a new state is preceded by a ``Report(STATE)`` naming the machine and the state entered,
+a new state is preceded by a ``Report(STATE)`` naming the machine, the state entered, the
+state left (``source``) and the trigger,
 so a log reads as the diagram.
 
 Guaranteed: nothing is emitted after a :class:`~swarm.behaviour.io.Finish` (a machine
@@ -32,7 +33,7 @@ from typing import TYPE_CHECKING, TypeVar
 
 from swarm.behaviour.io import Action, Finish, Input, Report, ReportKind
 from swarm.errors import UsageError
-from swarm.machines import TableMachine
+from swarm.machines import States, TableMachine
 
 if TYPE_CHECKING:
     from transitions.core import TransitionConfigDict
@@ -51,7 +52,7 @@ class MachineBehaviour(TableMachine[S, T, In]):
 
     def __init__(
         self,
-        states: type[S],
+        states: States,
         rows: Sequence[TransitionConfigDict],
         *,
         initial: S | None = None,
@@ -87,7 +88,13 @@ class MachineBehaviour(TableMachine[S, T, In]):
         mark, before = len(self._out), self.state
         super().fire(trigger, inp)
         if self.state is not before:
-            report = Report.of(ReportKind.STATE, machine=self.name, state=self.state.name)
+            report = Report.of(
+                ReportKind.STATE,
+                machine=self.name,
+                state=self.state.name,
+                source=before.name,
+                trigger=trigger.value,
+            )
             self._out.insert(mark, report)
 
     # What a subclass provides.
