@@ -46,7 +46,7 @@ import dataclasses
 from collections.abc import AsyncIterator, Callable, Sequence
 from contextlib import asynccontextmanager
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, Protocol
 from urllib.parse import urlsplit
 
 from swarm.actors.base import Actor, RestartPolicy, Supervisor
@@ -56,17 +56,18 @@ from swarm.actors.motor import MotorActor
 from swarm.actors.protocol import Observer, ProtocolActor
 from swarm.actors.radio import RadioActor
 from swarm.actors.radio_config import RadioConfig
-from swarm.actors.radio_link import RadioLink
+from swarm.actors.radio_link import RadioLink, RssiSink
 from swarm.actors.sampler import RssiSampler
 from swarm.actors.serial_link import Resolver, port_opener
 from swarm.behaviour.algorithms import Algorithm
 from swarm.behaviour.io import Behaviour
 from swarm.errors import ConfigError, LinkError, UsageError
 from swarm.motion.calibration import Calibration
-from swarm.motors import MotorPort
+from swarm.motors import STOP, MotorCommand, MotorPort
 from swarm.protocol.codec import SwarmKey
 from swarm.protocol.config import CycleConfig
 from swarm.protocol.endpoint import Endpoint
+from swarm.rssi.readings import RssiObservation
 from swarm.sim.message_net import MessageNet
 from swarm.sim.net_radio import NetRadio
 from swarm.sim.simworld import Fidelity, SimWorld
@@ -77,6 +78,7 @@ __all__ = [
     "Bot",
     "BotSpec",
     "Site",
+    "Taps",
     "build_bot",
     "running",
 ]
@@ -130,13 +132,63 @@ class Site:
     observer: Observer | None = None
     """Sees every protocol step of every bot built here (tests, the soak)."""
     restart: RestartPolicy | None = None
+    taps: Taps | None = None
+    """Sees every reading and every motor command of every bot built here (a run's record)."""
 
 
-RadioBuilder = Callable[[BotSpec, Site, RssiSampler], tuple[Actor[Any], RadioLink]]
+class Taps(Protocol):
+    """An observer of what bots hear and command: it must not block, and changes nothing."""
+
+    def reading(self, bot: str, obs: RssiObservation) -> None: ...
+
+    def motor_command(self, bot: str, command: MotorCommand) -> None: ...
+
+
+class _TappedSink:
+    """The sampler's intake, with every reading shown to the taps first."""
+
+    def __init__(self, bot: str, sink: RssiSampler, taps: Taps) -> None:
+        self._bot, self._sink, self._taps = bot, sink, taps
+
+    def offer(self, obs: RssiObservation) -> None:
+        self._taps.reading(self._bot, obs)
+        self._sink.offer(obs)
+
+
+class _TappedPort:
+    """A motor port whose commands are shown to the taps as they are sent."""
+
+    def __init__(self, bot: str, port: MotorPort, taps: Taps) -> None:
+        self._bot, self._port, self._taps = bot, port, taps
+
+    async def set_pwm(self, left: float, right: float) -> None:
+        await self._port.set_pwm(left, right)
+        self._taps.motor_command(self._bot, MotorCommand(left, right))
+
+    async def stop(self) -> None:
+        await self._port.stop()
+        self._taps.motor_command(self._bot, STOP)
+
+    @property
+    def last_command(self) -> MotorCommand | None:
+        return self._port.last_command
+
+    @property
+    def closed(self) -> bool:
+        return self._port.closed
+
+    def battery_voltage(self) -> float | None:
+        return self._port.battery_voltage()
+
+    async def close(self) -> None:
+        await self._port.close()
+
+
+RadioBuilder = Callable[[BotSpec, Site, RssiSink], tuple[Actor[Any], RadioLink]]
 """Builds a bot's radio actor (which is also its RadioLink) for a URL scheme."""
 
 
-def _xbee_radio(spec: BotSpec, site: Site, sampler: RssiSampler) -> tuple[Actor[Any], RadioLink]:
+def _xbee_radio(spec: BotSpec, site: Site, sampler: RssiSink) -> tuple[Actor[Any], RadioLink]:
     resolver = None
     if urlsplit(spec.radio_url).scheme == "emulated":
         resolver = site.resolver if site.world is None else site.world.resolve
@@ -159,7 +211,7 @@ def _xbee_radio(spec: BotSpec, site: Site, sampler: RssiSampler) -> tuple[Actor[
     return radio, radio
 
 
-def _net_radio(spec: BotSpec, site: Site, sampler: RssiSampler) -> tuple[Actor[Any], RadioLink]:
+def _net_radio(spec: BotSpec, site: Site, sampler: RssiSink) -> tuple[Actor[Any], RadioLink]:
     if site.net is None:
         raise ConfigError(f"{spec.radio_url}: net:// radios need a message network")
     port = site.net.attach(spec.address, key=spec.key)
@@ -167,7 +219,7 @@ def _net_radio(spec: BotSpec, site: Site, sampler: RssiSampler) -> tuple[Actor[A
     return radio, radio
 
 
-def _frame_radio(spec: BotSpec, site: Site, sampler: RssiSampler) -> tuple[Actor[Any], RadioLink]:
+def _frame_radio(spec: BotSpec, site: Site, sampler: RssiSink) -> tuple[Actor[Any], RadioLink]:
     if site.world is None:
         raise ConfigError(f"{spec.radio_url}: frames radios exist only in a simulated world")
     url = urlsplit(spec.radio_url)
@@ -234,7 +286,12 @@ class Bot:
         self.supervisor = Supervisor(site.restart, name=label)
         self.sampler = RssiSampler(f"{label}:sampler", ring_size=spec.ring_size)
         motor_port = None if spec.motor_url is None else _motor_port(spec, site)
-        self.radio_actor, self.radio = _radio_builder(spec)(spec, site, self.sampler)
+        intake: RssiSink = self.sampler
+        if site.taps is not None:
+            intake = _TappedSink(label, self.sampler, site.taps)
+            if motor_port is not None:
+                motor_port = _TappedPort(label, motor_port, site.taps)
+        self.radio_actor, self.radio = _radio_builder(spec)(spec, site, intake)
         endpoint = Endpoint(spec.address, spec.epoch, spec.cycle)
         self.protocol = ProtocolActor(
             endpoint,

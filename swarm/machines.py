@@ -143,6 +143,9 @@ class TableMachine(Generic[S, T, In]):
         self._model: _Model[S] = _Model()
         self._nested = not isinstance(states, type)
         self._paths = _paths(states)
+        self._parents = (
+            [] if isinstance(states, type) else [s for s in states if isinstance(s, Nested)]
+        )
         first = next(iter(states))
         start = initial if initial is not None else first
         factory = HierarchicalMachine if self._nested else Machine
@@ -150,9 +153,21 @@ class TableMachine(Generic[S, T, In]):
             model=self._model,
             states=state_config(states),
             transitions=table,
-            initial=start.parent if isinstance(start, Nested) else start,
+            initial=self._initial(start),
             auto_transitions=False,
         )
+
+    def _initial(self, start: enum.Enum | Nested) -> enum.Enum:
+        """``transitions`` starts a hierarchical machine only at a top-level state: a refined
+        state starts at its parent's initial child, and no other child can be first."""
+        if isinstance(start, Nested):
+            return start.parent
+        for parent in self._parents:
+            if start is parent.initial:
+                return parent.parent
+            if start in parent.children.__members__.values():
+                raise UsageError(f"{start} is not {parent.parent}'s initial state")
+        return start
 
     @property
     def state(self) -> S:

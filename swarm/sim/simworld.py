@@ -205,6 +205,11 @@ class SimWorld:
         self._sync(asyncio.get_running_loop().time())
         self.world.place(robot, x_m, y_m, heading_rad)
 
+    def sync(self) -> float:
+        """Bring the world up to the running loop's time; the world's clock then."""
+        self._sync_now()
+        return self.world.now_s
+
     async def run(self) -> None:
         """Run every emulated module and keep the world advancing, until cancelled."""
         async with asyncio.TaskGroup() as group:
