@@ -7,6 +7,8 @@ antennas, shadowing and the standing-wave field; no temporal fading, no noise) i
 ``link_dbm``. The static part is reciprocal, so a link is up both ways or neither.
 
 - :func:`link_matrix_dbm`: the static power of every pair of bots.
+- :func:`link_series_dbm`: the same, symmetric, along a trace of poses, evaluated only
+  where a bot of the pair moved.
 - :func:`connected_to`: the bots joined to one bot over up links (breadth first).
 - :func:`reach_m`: the largest distance from the base of a bot joined to the anchor.
 - :func:`link_distance_m`: where the mean path loss alone reaches ``link_dbm``, so that
@@ -34,6 +36,7 @@ __all__ = [
     "connected_to",
     "link_distance_m",
     "link_matrix_dbm",
+    "link_series_dbm",
     "reach_m",
     "spread_area_m2",
 ]
@@ -56,6 +59,36 @@ def link_matrix_dbm(
             out[i, others] = channel.field_dbm(
                 pos[i], float(head[i]), pos[others], radio_channel, rx_heading_rad=head[others]
             )
+    return out
+
+
+def link_series_dbm(
+    channel: Channel, positions_m: FloatArray, headings_rad: FloatArray, radio_channel: int
+) -> FloatArray:
+    """``(T, N, N)`` static power between every pair of bots at each of ``T`` poses
+    (``positions_m`` ``(T, N, 2)``, ``headings_rad`` ``(T, N)``); the diagonal is ``-inf``.
+
+    Each pair ``i < j`` is evaluated from ``i`` to ``j`` and written both ways (the static
+    field is reciprocal to rounding, so the result is symmetric), and only at the samples
+    where ``i`` or ``j`` moved or turned since the sample before: in between it holds. One
+    vectorised call per pair, so a long trace in which few bots move costs little.
+    """
+    pos = np.asarray(positions_m, dtype=np.float64)
+    head = np.asarray(headings_rad, dtype=np.float64)
+    t, n = head.shape
+    if pos.shape != (t, n, 2):
+        raise UsageError(f"positions of {t} samples of {n} bots are ({t}, {n}, 2), got {pos.shape}")
+    changed = np.ones((t, n), dtype=np.bool_)
+    changed[1:] = np.any(np.diff(pos, axis=0) != 0.0, axis=2) | (np.diff(head, axis=0) != 0.0)
+    out = np.full((t, n, n), -np.inf)
+    for i in range(n):
+        for j in range(i + 1, n):
+            at = np.flatnonzero(changed[:, i] | changed[:, j])
+            power = channel.field_dbm(
+                pos[at, i], head[at, i], pos[at, j], radio_channel, rx_heading_rad=head[at, j]
+            )
+            held = power[np.searchsorted(at, np.arange(t), side="right") - 1]
+            out[:, i, j] = out[:, j, i] = held
     return out
 
 

@@ -266,7 +266,7 @@ class Channel:
     def field_dbm(
         self,
         tx_position_m: npt.ArrayLike,
-        tx_heading_rad: float,
+        tx_heading_rad: npt.ArrayLike,
         rx_positions_m: npt.ArrayLike,
         radio_channel: int,
         tx_power_dbm: float = 0.0,
@@ -280,6 +280,8 @@ class Channel:
         Mean path loss + antennas + shadowing + the standing-wave field ``|h|²``, without
         temporal scatter, noise or receiver effects. ``rx_heading_rad`` defaults to each
         receiver facing the transmitter. Result shape ``(...)``. Uses no randomness.
+        ``tx_position_m`` and ``tx_heading_rad`` broadcast against the receivers, so one
+        call may evaluate many links of many transmitters.
         """
         b = np.asarray(rx_positions_m, dtype=np.float64)
         a = np.broadcast_to(np.asarray(tx_position_m, dtype=np.float64), b.shape)
@@ -288,7 +290,7 @@ class Channel:
             heading_b = np.arctan2(delta[..., 1], delta[..., 0])
         else:
             heading_b = np.broadcast_to(np.asarray(rx_heading_rad, dtype=np.float64), b.shape[:-1])
-        heading_a = np.full(b.shape[:-1], float(tx_heading_rad))
+        heading_a = np.broadcast_to(np.asarray(tx_heading_rad, dtype=np.float64), b.shape[:-1])
         large, h = self._static(a, heading_a, b, heading_b, radio_channel, tx_power_dbm, shadowing)
         if not multipath:
             return large

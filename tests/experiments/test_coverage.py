@@ -10,6 +10,7 @@ from swarm.experiments.coverage import (
     connected_to,
     link_distance_m,
     link_matrix_dbm,
+    link_series_dbm,
     reach_m,
     spread_area_m2,
 )
@@ -69,3 +70,20 @@ def test_the_spread_area_grows_with_the_bots_and_is_bounded_by_the_arena() -> No
     )
     assert 0.0 < one < two <= 400.0
     assert spread_area_m2(channel, scene, np.array([[10.0, 10.0]]), np.zeros(1), RADIO, 0.0) == 0
+
+
+def test_a_link_series_equals_each_samples_matrix_and_holds_while_nobody_moves() -> None:
+    channel = Channel(3, None, seed=5)
+    rng = np.random.default_rng(2)
+    pos = np.broadcast_to(np.array([[0.5, 1.0], [6.0, 1.0], [12.0, 1.0]]), (6, 3, 2)).copy()
+    head = np.zeros((6, 3))
+    pos[2:, 1] += rng.normal(0.0, 1.0, (4, 2))  # bot 1 moves from sample 2 on
+    head[4:, 2] = 1.5  # bot 2 turns at sample 4
+    series = link_series_dbm(channel, pos, head, RADIO)
+    for k in range(6):
+        assert np.allclose(series[k], link_matrix_dbm(channel, pos[k], head[k], RADIO))
+        assert np.array_equal(series[k], series[k].T)
+    assert np.array_equal(series[0], series[1])
+    assert series[3, 0, 2] == series[2, 0, 2]  # neither bot 0 nor bot 2 moved
+    with raises_usage_error("positions of 6 samples"):
+        link_series_dbm(channel, pos[:, :2], head, RADIO)
