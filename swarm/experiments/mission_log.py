@@ -73,22 +73,27 @@ def write_lcm_log(record: MissionRecord, path: Path) -> dict[str, int]:
     return counts
 
 
+def _new(kind: type[Any]) -> Any:
+    """A new message of ``kind`` (lcm-gen's classes are untyped)."""
+    return kind()
+
+
 def _events(record: MissionRecord) -> Iterator[_Event]:
     """Every event, grouped by kind in the table's order, each kind in the record's order."""
     for command in record.motor_commands:
-        cmd = base_cmd()
+        cmd = _new(base_cmd)
         cmd.left_cmd, cmd.right_cmd = command.left, command.right
         yield command.time_s, channel_name(command.bot, "base_cmd"), cmd
     for report in record.battery:
-        state = carrier_state()
+        state = _new(carrier_state)
         state.battery_voltage = report.voltage_v
         yield report.time_s, channel_name(report.bot, "carrier_state"), state
     for reading in record.readings:
-        frame = xbee()
+        frame = _new(xbee)
         frame.rssi, frame.addr = round(reading.rssi_dbm), reading.sender
         yield reading.time_s, channel_name(reading.bot, "xbee"), frame
     for change in record.states:
-        moved = state_change()
+        moved = _new(state_change)
         moved.bot, moved.machine, moved.trigger = change.bot, change.machine, change.trigger
         moved.source, moved.dest = change.source, change.dest
         yield change.time_s, channel_name(change.bot, "state"), moved
@@ -104,7 +109,7 @@ def _poses(record: MissionRecord) -> Iterator[_Event]:
         samples.append((record.end_s, record.final_positions_m, record.final_headings_rad))
     for time_s, positions, headings in samples:
         for i, name in enumerate(record.names):
-            where = pose()
+            where = _new(pose)
             where.bot = name
             where.x_m, where.y_m = float(positions[i, 0]), float(positions[i, 1])
             where.heading_rad = float(headings[i])
