@@ -1,4 +1,4 @@
-"""Synthetic mission records: a real corridor scene and channel, scripted motion and events.
+"""Synthetic mission records: a real scene and channel, scripted motion and events.
 
 :func:`synthetic_record` builds a :class:`MissionRecord` as the harness would fill it, but
 from a script of straight legs instead of a run: each :class:`Leg` moves one bot in a
@@ -63,9 +63,10 @@ def synthetic_record(
     legs: Sequence[Leg] = EXPLORE_LEGS,
     period_s: float = 0.5,
     end_s: float = 210.0,
+    scene_name: str = "corridor",
 ) -> MissionRecord:
-    """A record of the corridor with ``n_bots`` following ``legs``; see the module docstring."""
-    base = named_scene("corridor")
+    """A record of ``scene_name`` with ``n_bots`` following ``legs``; see the module docstring."""
+    base = named_scene(scene_name)
     scene = base.with_robots(base.robots[:n_bots])
     names = tuple(r.name for r in scene.robots)
     times = np.arange(0.0, end_s, period_s)
