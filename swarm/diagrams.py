@@ -1,16 +1,19 @@
 """State diagrams, exported from the state machines themselves.
 
 Every machine the project defines is registered here as a :class:`MachineSpec`:
-its state ``Enum``, its transition table (the rows the running machine is built
-from, with their guards and effects named) and its initial state. :func:`render` hands the spec to
-``transitions``' own ``GraphMachine``, so a diagram can never disagree with the
-code. Mermaid output needs nothing else; dot output needs the ``graphviz``
-Python package and the Graphviz binaries, and says so clearly when they are
-missing.
+its states (an ``Enum``, or top-level states and :class:`~swarm.machines.Nested` parents
+for a hierarchical machine such as the chain), its transition table (the rows the running
+machine is built from, with their guards and effects named) and its initial state.
+:func:`render` hands the spec to ``transitions``' own ``GraphMachine``, or
+``HierarchicalGraphMachine`` for nested states (each refined state drawn as a box holding
+its children, named ``PARENT_CHILD`` as :class:`~swarm.machines.TableMachine` names
+them), so a diagram can never disagree with the code. Mermaid output needs nothing
+else; dot output needs the ``graphviz`` Python package and the Graphviz binaries, and
+says so clearly when they are missing.
 
 The initiator and responder cycles come first, then the behaviour machines
 (:mod:`swarm.behaviour`): each behaviour is drawn once, under its own name, even where two
-share a table (the paper's ascent and descent do).
+share a table (the paper's ascent and descent do); the chain comes last.
 """
 
 from __future__ import annotations
@@ -19,9 +22,10 @@ import enum
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import TYPE_CHECKING, Literal
+from typing import TYPE_CHECKING, Any, Literal
 
 from swarm.errors import ConfigError
+from swarm.machines import Nested, States, state_paths
 
 if TYPE_CHECKING:
     from transitions.core import TransitionConfigDict
@@ -39,9 +43,14 @@ class MachineSpec:
 
     name: str
     title: str
-    states: type[enum.Enum]
+    states: States
     transitions: Sequence[TransitionConfigDict]
     initial: enum.Enum
+
+    @property
+    def nested(self) -> bool:
+        """True for a hierarchical machine (states with :class:`~swarm.machines.Nested`)."""
+        return not isinstance(self.states, type)
 
 
 _REGISTRY: dict[str, MachineSpec] = {}
@@ -64,17 +73,19 @@ def render(spec: MachineSpec, fmt: str = "mermaid") -> str:
     """The diagram of ``spec`` as Mermaid or Graphviz dot source."""
     if fmt not in FORMATS:
         raise ConfigError(f"unknown diagram format {fmt!r}; choose one of {', '.join(FORMATS)}")
-    from transitions.extensions import GraphMachine
+    from transitions.extensions import GraphMachine, HierarchicalGraphMachine
 
     if fmt == "dot":
         _require_graphviz()
     engine: Literal["mermaid", "graphviz"] = "mermaid" if fmt == "mermaid" else "graphviz"
     model = type("DiagramModel", (), {})()
-    GraphMachine(
+    states, transitions, initial = _named(spec) if spec.nested else _flat(spec)
+    factory = HierarchicalGraphMachine if spec.nested else GraphMachine
+    factory(
         model=model,
-        states=spec.states,
-        transitions=[row.copy() for row in spec.transitions],
-        initial=spec.initial,
+        states=states,
+        transitions=transitions,
+        initial=initial,
         auto_transitions=False,
         graph_engine=engine,
         show_conditions=True,
@@ -83,6 +94,38 @@ def render(spec: MachineSpec, fmt: str = "mermaid") -> str:
     graph = model.get_graph()
     source: str = graph.source if fmt == "dot" else graph.draw(None)
     return source if source.endswith("\n") else source + "\n"
+
+
+Drawn = tuple[Any, list[Any], Any]
+
+
+def _flat(spec: MachineSpec) -> Drawn:
+    return spec.states, [dict(row) for row in spec.transitions], spec.initial
+
+
+def _named(spec: MachineSpec) -> Drawn:
+    """A hierarchical spec with its states as names: ``transitions``' diagram code draws
+    nested Enum states only by name (0.9.3 fails on an Enum child as a box's initial)."""
+    assert not isinstance(spec.states, type)
+    paths = state_paths(spec.states)
+    states = [
+        {"name": s.parent.name, "children": [c.name for c in s.children], "initial": s.initial.name}
+        if isinstance(s, Nested)
+        else s.name
+        for s in spec.states
+    ]
+    rows = []
+    for row in spec.transitions:
+        named = dict(row)
+        named["source"] = [paths[s] for s in _listed(row["source"])]
+        dest: Any = row.get("dest")
+        named["dest"] = None if dest is None else paths[dest]
+        rows.append(named)
+    return states, rows, paths[spec.initial]
+
+
+def _listed(source: Any) -> list[Any]:
+    return list(source) if isinstance(source, list | tuple) else [source]
 
 
 def _require_graphviz() -> None:
@@ -139,6 +182,7 @@ def _register_builtin() -> None:
         )
     )
     _register_behaviours()
+    _register_chain()
 
 
 def _register_behaviours() -> None:
@@ -183,5 +227,19 @@ def _register_our_descent() -> None:
             DescentState,
             [row.config() for row in DESCENT_TRANSITIONS],
             DescentState.IDLE,
+        )
+    )
+
+
+def _register_chain() -> None:
+    from swarm.behaviour.chain import CHAIN_STATES, CHAIN_TRANSITIONS, ChainRole
+
+    register(
+        MachineSpec(
+            "chain",
+            "The chain (Fig. 5): a bot waiting, a sentry, a walker",
+            CHAIN_STATES,
+            [row.config() for row in CHAIN_TRANSITIONS],
+            ChainRole.WAITING,
         )
     )

@@ -41,7 +41,7 @@ from swarm.errors import UsageError
 if TYPE_CHECKING:
     from transitions.core import TransitionConfigDict
 
-__all__ = ["Nested", "Row", "States", "TableMachine", "state_config"]
+__all__ = ["Nested", "Row", "States", "TableMachine", "state_config", "state_paths"]
 
 S = TypeVar("S", bound=enum.Enum)
 T = TypeVar("T", bound=enum.StrEnum)
@@ -107,7 +107,7 @@ def state_config(states: States) -> list[enum.Enum | dict[str, Any]] | type[enum
     return [s.config() if isinstance(s, Nested) else s for s in states]
 
 
-def _paths(states: States) -> dict[enum.Enum, str]:
+def state_paths(states: States) -> dict[enum.Enum, str]:
     """Each innermost state's name in a hierarchical machine (``PARENT_CHILD``)."""
     if isinstance(states, type):
         return {s: s.name for s in states}
@@ -142,7 +142,7 @@ class TableMachine(Generic[S, T, In]):
         table = [row.config(self) if isinstance(row, Row) else row for row in rows]
         self._model: _Model[S] = _Model()
         self._nested = not isinstance(states, type)
-        self._paths = _paths(states)
+        self._paths = state_paths(states)
         first = next(iter(states))
         start = initial if initial is not None else first
         factory = HierarchicalMachine if self._nested else Machine

@@ -9,6 +9,8 @@ import pytest
 
 from swarm import diagrams
 from swarm.behaviour.approach import APPROACH_TRANSITIONS, Approach
+from swarm.behaviour.chain import CHAIN_STATES, CHAIN_TRANSITIONS, Chain, ChainRole
+from swarm.behaviour.missions import ChainPlan, Mission
 from swarm.behaviour.ours import OURS_TRANSITIONS, ours_ascent
 from swarm.behaviour.paper import PAPER_TRANSITIONS, PaperAscent, PaperDescent
 from swarm.errors import ConfigError
@@ -43,6 +45,7 @@ BEHAVIOUR_TABLES = {
     "paper_descent": PAPER_TRANSITIONS,
     "ours_ascent": OURS_TRANSITIONS,
     "approach": APPROACH_TRANSITIONS,
+    "chain": CHAIN_TRANSITIONS,
 }
 
 
@@ -53,11 +56,12 @@ def test_every_behaviour_machine_is_drawn_under_its_own_name() -> None:
         PaperDescent([1, 2]),
         ours_ascent(1, 0),
         Approach(1, PaperAscent(1)),
+        Chain(ChainPlan(Mission.EXPLORE, (1, 2)), 2),
     ]
     assert {m.name for m in machines} == set(BEHAVIOUR_TABLES)
     for m in machines:
         spec = specs[m.name]
-        assert spec.states is type(m.state)
+        assert spec.states is (CHAIN_STATES if isinstance(m, Chain) else type(m.state))
         assert spec.initial is m.state
 
 
@@ -70,6 +74,31 @@ def test_every_trigger_and_guard_of_a_behaviour_table_is_drawn(name: str) -> Non
         for guard in (row.when, row.unless):
             if guard is not None:
                 assert f"[{'!' if guard is row.unless else ''}{guard.__name__}]" in text
+
+
+def test_the_chain_is_drawn_with_its_refined_states_as_boxes() -> None:
+    (spec,) = [spec for spec in diagrams.registered() if spec.name == "chain"]
+    assert spec.nested
+    text = diagrams.render(spec)
+    for parent in ("SENTRY", "WALKER"):
+        assert f"state {parent} {{" in text
+    assert "[*] --> SENTRY_STANDING" in text
+    assert "[*] --> WALKER_ASCENDING" in text
+    assert "[*] --> WAITING" in text
+    assert "WALKER_RELEASING --> SENTRY_RELAYING: send_failed [has_order]" in text
+    assert f"Class {ChainRole.WAITING.name} s_active" in text
+
+
+def test_the_chain_s_dot_source_has_a_cluster_per_refined_state(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    pytest.importorskip("graphviz")
+    monkeypatch.setattr(diagrams, "_require_graphviz", lambda: None)  # the source needs no dot
+    (spec,) = [spec for spec in diagrams.registered() if spec.name == "chain"]
+    text = diagrams.render(spec, "dot")
+    assert "subgraph cluster_SENTRY {" in text
+    assert "subgraph cluster_WALKER {" in text
+    assert "WALKER_ASCENDING -> SENTRY_RELAYING" in text
 
 
 def test_diagram_follows_a_changed_table() -> None:
