@@ -153,6 +153,9 @@ class TableMachine(Generic[S, T, In]):
             initial=start.parent if isinstance(start, Nested) else start,
             auto_transitions=False,
         )
+        if self._nested and not isinstance(start, Nested):
+            # transitions sets a nested Enum initial as its bare name: enter it by path.
+            self._machine.set_state(self._paths[start], model=self._model)
 
     @property
     def state(self) -> S:

@@ -234,6 +234,9 @@ class Chain(MachineBehaviour[ChainState, ChainTrigger, ChainStep]):
         self._relay: _Relay | None = None
         self._queue: collections.deque[Dispatch] = collections.deque()
         self._beaconing = False
+        self._obeyed: set[tuple[Kind, tuple[int, ...], tuple[int, ...]]] = set()
+        """The orders acted on (walked, descended, relayed or queued): a resent copy of one
+        (its first copy arrived, its acknowledgement did not) is a duplicate."""
         self.complete = False
         """True once this bot, the plan's last, has completed the mission."""
 
@@ -509,11 +512,16 @@ class Chain(MachineBehaviour[ChainState, ChainTrigger, ChainStep]):
         else:
             walk = item.kind is Kind.ASCEND_START
             trigger = ChainTrigger.WALK if walk else ChainTrigger.DESCEND
+        key = (item.kind, order.route, order.chain)
+        if key in self._obeyed:
+            self._note("ignored", command=item.kind.name, src=item.src, reason="a duplicate")
+            return
         if not self.can(trigger) or (trigger is not ChainTrigger.RELAY and not order.chain):
             reason = f"a {item.kind.name} in state {self.state.name}"
             self._note("ignored", command=item.kind.name, src=item.src, reason=reason)
             return
         self.fire(trigger, ChainStep(now, order=order, kind=item.kind))
+        self._obeyed.add(key)
 
     def _result(self, result: CommandResult, now: float) -> None:
         assert self._command is not None
