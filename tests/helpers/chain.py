@@ -188,6 +188,8 @@ class LossyNet:
         """Each bot's Move that is not answered yet."""
         self.most_moving = 0
         self.sends: dict[tuple[int, Hashable], _Sent] = {}
+        """The Sends whose result is not delivered yet."""
+        self.sent_log: list[_Sent] = []
         self.late_results_acted_on: list[_Sent] = []
         self.moves_at_rest: list[tuple[int, str]] = []
         self.reports: list[tuple[int, Report]] = []
@@ -308,7 +310,9 @@ class LossyNet:
             outcome = Completed(send.dst, send.kind, self._serial)
         else:
             outcome = Failed(send.dst, send.kind, self._serial, "lost")
-        self.sends[(bot, send.tag)] = _Sent(bot, send, self.now, result_at)
+        sent = _Sent(bot, send, self.now, result_at)
+        self.sends[(bot, send.tag)] = sent
+        self.sent_log.append(sent)
         self._at(result_at, bot, CommandResult(send.tag, outcome))
 
     def _at(self, at_s: float, bot: int, item: Input) -> None:
