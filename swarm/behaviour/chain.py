@@ -42,6 +42,7 @@ It is the seed paper's Fig. 5 made explicit: two refined states, ``SENTRY`` and
   a TRANSMIT_STOP fails                        go on (the sentry's beacons stay on)
   a relay hop fails                            skip it: send to the hop after it
   the order's last hop fails                   report ``relay_failed``; back to the history
+  an order for this bot comes while it relays  hold it; obey it when the relay is over
   a malformed or unexpected order              report it; change nothing
   ===========================================  ==========================================
 
@@ -234,6 +235,8 @@ class Chain(MachineBehaviour[ChainState, ChainTrigger, ChainStep]):
         self._relay: _Relay | None = None
         self._queue: collections.deque[Dispatch] = collections.deque()
         self._beaconing = False
+        self._held: tuple[ChainTrigger, ChainStep] | None = None
+        """An order for this bot that came while it relayed, obeyed when the relay ends."""
         self._obeyed: set[tuple[Kind, tuple[int, ...], tuple[int, ...]]] = set()
         """The orders acted on (walked, descended, relayed or queued): a resent copy of one
         (its first copy arrived, its acknowledgement did not) is a duplicate."""
@@ -314,6 +317,11 @@ class Chain(MachineBehaviour[ChainState, ChainTrigger, ChainStep]):
     def _relayed(self, inp: ChainStep) -> None:
         self._relay = None
         self._command = None
+
+    def _hold(self, inp: ChainStep) -> None:
+        assert inp.kind is not None
+        walk = inp.kind is Kind.ASCEND_START
+        self._held = (ChainTrigger.WALK if walk else ChainTrigger.DESCEND, inp)
 
     def _note_beacons(self, inp: ChainStep) -> None:
         self._beaconing = inp.on
@@ -545,9 +553,14 @@ class Chain(MachineBehaviour[ChainState, ChainTrigger, ChainStep]):
         self._settle(now)
 
     def _settle(self, now: float) -> None:
-        """A part that finished moves the chain on."""
+        """A part that finished moves the chain on; an order held while relaying is
+        obeyed once the relay is over."""
         if self.part is not None and self.part.finished:
             self.fire(ChainTrigger.PART_DONE, ChainStep(now))
+        elif self._held is not None and self.state in AT_REST:
+            trigger, step = self._held
+            self._held = None
+            self.fire(trigger, replace(step, now=now))
 
     def _deadline(self) -> float | None:
         if self._command is not None and self._command.deadline is not None:
@@ -573,6 +586,8 @@ CHAIN_TRANSITIONS: tuple[ChainRow, ...] = (
     Row(_T.START, (_R.WAITING, _S.STANDING), None),
     Row(_T.WALK, (_R.WAITING, *AT_REST), _W.ASCENDING, then=_C._walk),
     Row(_T.DESCEND, AT_REST, _W.REQUESTING, then=_C._request_ordered),
+    Row(_T.WALK, (_S.RELAYING,), None, then=_C._hold),
+    Row(_T.DESCEND, (_S.RELAYING,), None, then=_C._hold),
     Row(_T.RELAY, AT_REST, _S.RELAYING, then=_C._relay_start),
     Row(_T.RELAY, (_S.RELAYING,), None, then=_C._queue_relay),
     Row(_T.BEACONS, AT_REST, _S.BEACONING, when=_C.on, then=_C._note_beacons),

@@ -6,8 +6,6 @@ every test sees the chain's own commands and the approach's around each part.
 
 from __future__ import annotations
 
-import pytest
-
 from swarm.behaviour.chain import Chain, ChainRole, SentryState, WalkerState
 from swarm.behaviour.chain_orders import Order
 from swarm.behaviour.compose import Scoped
@@ -367,12 +365,6 @@ def test_sentries_and_waiting_bots_never_ask_for_a_move() -> None:
         assert not [a for a in out if isinstance(a, Move)]
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="chain.py has no WALK/DESCEND row from SENTRY.RELAYING: an order for the bot "
-    "itself that comes while it relays is reported 'ignored', though its sender saw it "
-    "acknowledged, and the mission stalls (found by test_chain_properties)",
-)
 def test_an_order_for_the_bot_itself_that_comes_while_relaying_is_not_lost() -> None:
     bot = chain(LEAPFROG, 1)
     out = bot.handle(order(Kind.ASCEND_START, (2,), (3, 4, 1), src=4), now=0.0)

@@ -48,11 +48,6 @@ def plans(draw: st.DrawFn, mission: Mission) -> ChainPlan:
     return ChainPlan(mission, roster, command_attempts=attempts, command_timeout_s=TIMEOUT_S)
 
 
-KNOWN_STALL = "in state RELAYING"
-"""The signature of a known bug (see test_chain.py's xfail): an order for the bot itself,
-refused while it relays. A run that shows it is an xfail, not a pass, until it is fixed."""
-
-
 def run(plan: ChainPlan, config: NetConfig, seed: int) -> LossyNet:
     net = LossyNet(plan, random.Random(seed), config, seed=seed)
     net.run(until_s=20_000.0)
@@ -60,8 +55,6 @@ def run(plan: ChainPlan, config: NetConfig, seed: int) -> LossyNet:
 
 
 def require_done(net: LossyNet) -> None:
-    if not net.done and any(KNOWN_STALL in str(r.get("reason")) for _, r in net.reports):
-        pytest.xfail("an own order refused while relaying (known bug)")
     assert net.done, {b: c.state.name for b, c in net.bots.items()}
 
 
