@@ -379,7 +379,7 @@ class Chain(MachineBehaviour[ChainState, ChainTrigger, ChainStep]):
         self._release_current(inp.now)
 
     def _order_next(self, inp: ChainStep) -> None:
-        if self.state is WalkerState.ASCENDING:
+        if self.part is not None:
             self._end_ascent()
         dispatch = self._next_dispatch()
         assert dispatch is not None
@@ -387,7 +387,7 @@ class Chain(MachineBehaviour[ChainState, ChainTrigger, ChainStep]):
         self._start_relay(dispatch, inp.now)
 
     def _complete(self, inp: ChainStep) -> None:
-        if self.state is WalkerState.ASCENDING:
+        if self.part is not None:
             self._end_ascent()
         self._reset_walk()
         if self.me == self.plan.last:

@@ -40,6 +40,7 @@ COMMAND_MODULES: tuple[str, ...] = (
     "swarm.cli.calibrate",
     "swarm.cli.ascent",
     "swarm.cli.sweep",
+    "swarm.cli.sim",
 )
 
 _DESCRIPTION = """\

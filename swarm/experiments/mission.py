@@ -183,6 +183,7 @@ def mission_scene(config: MissionConfig) -> Scene:
 def run_mission(config: MissionConfig, progress: ProgressFn | None = None) -> MissionRun:
     """Run one mission on a virtual-time loop of its own."""
     started = time.perf_counter()
+    mission_scene(config)
     run = vtime.run(_mission(config, progress))
     run.wall_s = time.perf_counter() - started
     return run

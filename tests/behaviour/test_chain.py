@@ -335,6 +335,12 @@ def test_a_neighbour_that_does_not_answer_is_descended_without() -> None:
     assert bot.chain.complete
 
 
+def test_every_ascent_is_reported_also_the_last_of_a_walk_that_ends_without_descent() -> None:
+    walker = Answering(chain(LEAPFROG, 2))
+    out = walker.give(order(Kind.ASCEND_START, (), (3, 4, 1), src=1))
+    assert [n.get("target") for n in notes(out, "ascent")] == [3, 4, 1]
+
+
 def test_leapfrog_s_last_walker_starts_the_descents_and_the_last_descender_completes() -> None:
     walker = Answering(chain(LEAPFROG, 3))
     out = walker.give(order(Kind.ASCEND_START, (), (4, 1, 2), src=1))

@@ -122,6 +122,15 @@ CASES: list[tuple[list[str], list[str]]] = [
     (["trend", "--data", "{tmp}"], ["{tmp}"]),
     # ascent
     (["ascent", "--algorithm", "magic"], ["--algorithm", "'magic'"]),
+    # sim
+    (["sim", "--bots", "1"], ["--bots", "2..32"]),
+    (["sim", "--mission", "leapfrog", "--bots", "2"], ["leapfrog", "3"]),
+    (["sim", "--scene", "nowhere"], ["no scene named 'nowhere'"]),
+    (["sim", "--mission", "leapfrog", "--bots", "12", "--hop-m", "5"], ["--hop-m"]),
+    (["sim", "--until", "0"], ["--until"]),
+    (["sim", "--link-dbm", "-20"], ["--link-dbm"]),
+    (["sim", "--fidelity", "atoms"], ["--fidelity"]),
+    (["sim", "--out", "{file}"], ["--out"]),
     (["ascent", "--trials", "0"], ["--trials"]),
     (["ascent", "--distance", "0.1"], ["--distance", "0.2..10 m"]),
     (["ascent", "--distance", "11"], ["--distance"]),
@@ -193,6 +202,7 @@ _COMMANDS = {
     "calibrate",
     "ascent",
     "sweep",
+    "sim",
 }
 
 
