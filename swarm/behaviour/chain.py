@@ -16,8 +16,10 @@ It is the seed paper's Fig. 5 made explicit: two refined states, ``SENTRY`` and
                      --part_done [the plan descends]--> REQUESTING
                      --part_done [an order to send]--> SENTRY.RELAYING
                      --part_done--> SENTRY.STANDING               the mission is complete
-    WALKER.REQUESTING --sent | send_failed--> REQUESTING (next neighbour) | DESCENDING
-    WALKER.DESCENDING --part_done--> WALKER.RELEASING             TRANSMIT_STOP to each
+    WALKER.REQUESTING --sent | send_failed--> REQUESTING (next neighbour) | ORIENTING | DESCENDING
+    WALKER.ORIENTING --moved--> DESCENDING                         its own turn ended
+    WALKER.DESCENDING --part_done [stalled, attempts left]--> ORIENTING (a right angle)
+                      --part_done--> WALKER.RELEASING             TRANSMIT_STOP to each
     WALKER.RELEASING --sent | send_failed--> RELEASING | SENTRY.RELAYING | SENTRY.STANDING
     SENTRY.RELAYING --sent | send_failed [given up]--> RELAYING (queued orders) |
                     the history: BEACONING if it was beaconing, else STANDING
@@ -29,6 +31,14 @@ It is the seed paper's Fig. 5 made explicit: two refined states, ``SENTRY`` and
   :func:`~swarm.behaviour.descent.make_descent` run as the part ``descent``, after the
   walker has asked its neighbours to beacon (TRANSMIT_START, the radio's default period),
   and followed by TRANSMIT_STOP to each.
+- **Onward** (explore, ``ours``). The walker keeps its own dead reckoning of every motion
+  it made (:class:`~swarm.motion.odometry.PoseEstimate`, from the motion reports that pass
+  through it) and notes where it was when it arrived at each sentry. Before descending it
+  turns to face the way the chain has been going, from the last two sentries it met (at
+  least ``MIN_BASELINE_M`` apart), so the descent's first legs go onward rather than back
+  or into a wall. A descent that ends ``stalled`` (held by a wall or a corner, no robot
+  senses walls) is run again after a right-angle turn, alternately left and right, up
+  to the plan's ``descent_attempts``.
 - **Sentries** never move: no state of ``SENTRY`` or ``WAITING`` emits a ``Move``. They beacon
   only when asked (the bot's beacon controller answers TRANSMIT_START/STOP; the machine only
   notes it, for its history) and forward orders (:mod:`swarm.behaviour.chain_orders`).
@@ -44,6 +54,8 @@ It is the seed paper's Fig. 5 made explicit: two refined states, ``SENTRY`` and
   the order's last hop fails                   report ``relay_failed``; back to the history
   an order for this bot comes while it relays  hold it; obey it when the relay is over
   a malformed or unexpected order              report it; change nothing
+  the walker's own turn overruns               halt, and descend from where it faces
+  a descent stalls                             turn a right angle and descend again
   ===========================================  ==========================================
 
   A command *fails* when its cycle ends ``Failed`` (the protocol's retry budget) or when no
@@ -66,19 +78,33 @@ from __future__ import annotations
 
 import collections
 import enum
+import math
 from collections.abc import Callable, Hashable
 from dataclasses import dataclass, replace
 
+from swarm.behaviour.algorithms import Algorithm
 from swarm.behaviour.approach import Approach
 from swarm.behaviour.chain_orders import Order, decode_order
 from swarm.behaviour.compose import Part
 from swarm.behaviour.descent import make_descent
-from swarm.behaviour.io import Behaviour, Input, Report, ReportKind, Send, Start, beacon_request
+from swarm.behaviour.io import (
+    Behaviour,
+    Halt,
+    Input,
+    Move,
+    Report,
+    ReportKind,
+    Send,
+    Start,
+    beacon_request,
+)
 from swarm.behaviour.machine import MachineBehaviour
 from swarm.behaviour.missions import ChainPlan, Dispatch
 from swarm.behaviour.navigators import ascent_navigator, beacon_period_s
 from swarm.errors import RemoteProtocolError
 from swarm.machines import Nested, Row
+from swarm.motion.commands import MotionDone, Turn
+from swarm.motion.odometry import ORIGIN
 from swarm.protocol.events import CommandResult, Completed, Delivered
 from swarm.protocol.message import Kind
 
@@ -111,8 +137,22 @@ class SentryState(enum.Enum):
 class WalkerState(enum.Enum):
     ASCENDING = "ascending"
     REQUESTING = "requesting"
+    ORIENTING = "orienting"
     DESCENDING = "descending"
     RELEASING = "releasing"
+
+
+RETRIED_DESCENTS = frozenset({"stalled"})
+"""Descent outcomes that are tried again, turned a right angle: stuck (at a wall, in a
+corner) while the link still held."""
+TURN_MARGIN_S = 5.0
+"""How long past its planned time the chain's own turn may take before it is halted."""
+MIN_BASELINE_M = 1.0
+"""The onward heading needs the last two sentries met at least this far apart."""
+
+
+def _wrap(angle_rad: float) -> float:
+    return (angle_rad + math.pi) % (2 * math.pi) - math.pi
 
 
 CHAIN_STATES = (
@@ -138,6 +178,8 @@ class ChainTrigger(enum.StrEnum):
     FORWARD = enum.auto()
     """An input for the running part (``ChainStep.item``; None: its timer)."""
     PART_DONE = enum.auto()
+    MOVED = enum.auto()
+    """The chain's own turn ended (or overran)."""
     SENT = enum.auto()
     SEND_FAILED = enum.auto()
 
@@ -235,6 +277,13 @@ class Chain(MachineBehaviour[ChainState, ChainTrigger, ChainStep]):
         self._relay: _Relay | None = None
         self._queue: collections.deque[Dispatch] = collections.deque()
         self._beaconing = False
+        self.pose = ORIGIN
+        """Where the bot believes it is (its own dead reckoning of every motion it made)."""
+        self._met: dict[int, tuple[float, float]] = {}
+        """Where (in its own frame) the walker was when it arrived at each sentry."""
+        self._descents = 0
+        self._motion_tag: Hashable | None = None
+        self._motion_deadline: float | None = None
         self._held: tuple[ChainTrigger, ChainStep] | None = None
         """An order for this bot that came while it relayed, obeyed when the relay ends."""
         self._obeyed: set[tuple[Kind, tuple[int, ...], tuple[int, ...]]] = set()
@@ -273,6 +322,15 @@ class Chain(MachineBehaviour[ChainState, ChainTrigger, ChainStep]):
 
     def relays_queued(self, inp: ChainStep) -> bool:
         return bool(self._queue)
+
+    def onward_known(self, inp: ChainStep) -> bool:
+        return self._onward() is not None
+
+    def descent_again(self, inp: ChainStep) -> bool:
+        assert self.part is not None
+        assert self.part.result is not None
+        outcome = self.part.result.outcome
+        return outcome in RETRIED_DESCENTS and self._descents < self.plan.descent_attempts
 
     def was_beaconing(self, inp: ChainStep) -> bool:
         return self._beaconing
@@ -349,6 +407,7 @@ class Chain(MachineBehaviour[ChainState, ChainTrigger, ChainStep]):
     def _request_ordered(self, inp: ChainStep) -> None:
         assert inp.order is not None
         self._beaconing = False
+        self._descents = 0
         self._descent_order = True
         self._chain = inp.order.chain
         self._request(self.plan.neighbours(self.me, self._chain), inp.now)
@@ -360,11 +419,28 @@ class Chain(MachineBehaviour[ChainState, ChainTrigger, ChainStep]):
     def _resend(self, inp: ChainStep) -> None:
         self._attempt(inp.now)
 
+    def _orient(self, inp: ChainStep) -> None:
+        self._command = None
+        onward = self._onward()
+        assert onward is not None
+        self._turn(_wrap(onward - self.pose.heading_rad), inp.now)
+
+    def _turn_aside(self, inp: ChainStep) -> None:
+        assert self.part is not None
+        assert self.part.result is not None
+        self._note("descent", outcome=self.part.result.outcome, again=self._descents + 1)
+        self.part = None
+        side = 1.0 if self._descents % 2 else -1.0
+        self._turn(side * math.pi / 2, inp.now)
+
     def _descend(self, inp: ChainStep) -> None:
         self._command = None
+        self._motion_tag = self._motion_deadline = None
+        self._descents += 1
         reference, *neighbours = self._asked
         core = self._make_descent(self.plan, reference, tuple(neighbours) or (reference,))
-        self._start_part(Part("descent", core), inp.now)
+        name = "descent" if self._descents == 1 else f"descent{self._descents}"
+        self._start_part(Part(name, core), inp.now)
 
     def _release_first(self, inp: ChainStep) -> None:
         assert self.part is not None
@@ -404,6 +480,8 @@ class Chain(MachineBehaviour[ChainState, ChainTrigger, ChainStep]):
     # Plumbing.
 
     def _begin_walk(self, chain: tuple[int, ...], now: float) -> None:
+        self._met.clear()
+        self._descents = 0
         self._beaconing = False
         self._descent_order = False
         self._chain = chain
@@ -432,8 +510,29 @@ class Chain(MachineBehaviour[ChainState, ChainTrigger, ChainStep]):
         assert self.part is not None
         assert self.part.result is not None
         result = self.part.result
-        self._note("ascent", target=self._targets[self._target], outcome=result.outcome)
+        target = self._targets[self._target]
+        if result.outcome == "arrived":
+            self._met[target] = (self.pose.x_m, self.pose.y_m)
+        self._note("ascent", target=target, outcome=result.outcome)
         self.part = None
+
+    def _turn(self, angle_rad: float, now: float) -> None:
+        turn = Turn(angle_rad)
+        self._motion_tag = self._tag("turn")
+        self._motion_deadline = now + turn.planned_s + TURN_MARGIN_S
+        self._emit(Move(self._motion_tag, turn))
+
+    def _onward(self) -> float | None:
+        """The heading onward from the last two sentries met (explore, ours): the way the
+        chain has been going, by the walker's own dead reckoning."""
+        if not (self.plan.descends_after_walk() and self.plan.algorithm is Algorithm.OURS):
+            return None
+        if len(self._chain) < 2 or any(b not in self._met for b in self._chain[-2:]):
+            return None
+        (x0, y0), (x1, y1) = (self._met[b] for b in self._chain[-2:])
+        if math.hypot(x1 - x0, y1 - y0) < MIN_BASELINE_M:
+            return None
+        return math.atan2(y1 - y0, x1 - x0)
 
     def _request(self, asked: tuple[int, ...], now: float) -> None:
         self._asked = tuple(dict.fromkeys(asked))
@@ -497,6 +596,12 @@ class Chain(MachineBehaviour[ChainState, ChainTrigger, ChainStep]):
                 self.fire(ChainTrigger.FORWARD, ChainStep(now, item))
         elif isinstance(item, Delivered):
             self._delivered(item, now)
+        elif isinstance(item, MotionDone):
+            self.pose = self.pose.integrate(item.report)
+            if self._motion_tag is not None and item.tag == self._motion_tag:
+                self.fire(ChainTrigger.MOVED, ChainStep(now))
+            elif self.part is not None and self.part.wants(item):
+                self.fire(ChainTrigger.FORWARD, ChainStep(now, item))
         elif self.part is not None and self.part.wants(item):
             self.fire(ChainTrigger.FORWARD, ChainStep(now, item))
         self._settle(now)
@@ -542,7 +647,10 @@ class Chain(MachineBehaviour[ChainState, ChainTrigger, ChainStep]):
 
     def _expire(self, now: float) -> None:
         c = self._command
-        if c is not None and c.deadline is not None and now >= c.deadline:
+        if self._motion_deadline is not None and now >= self._motion_deadline:
+            self._emit(Halt())
+            self.fire(ChainTrigger.MOVED, ChainStep(now, reason="the turn overran"))
+        elif c is not None and c.deadline is not None and now >= c.deadline:
             c.tag = c.deadline = None
             reason = f"no result in {self.plan.command_timeout_s} s"
             self.fire(ChainTrigger.SEND_FAILED, ChainStep(now, reason=reason))
@@ -563,6 +671,8 @@ class Chain(MachineBehaviour[ChainState, ChainTrigger, ChainStep]):
             self.fire(trigger, replace(step, now=now))
 
     def _deadline(self) -> float | None:
+        if self._motion_deadline is not None:
+            return self._motion_deadline
         if self._command is not None and self._command.deadline is not None:
             return self._command.deadline
         return None if self.part is None else self.part.next_deadline()
@@ -601,8 +711,12 @@ CHAIN_TRANSITIONS: tuple[ChainRow, ...] = (
     Row(_T.SEND_FAILED, SENDING, None, when=_C.attempts_left, then=_C._resend),
     Row(_T.SENT, (_W.REQUESTING,), _W.REQUESTING, when=_C.more_to_ask, then=_C._ask_next),
     Row(_T.SEND_FAILED, (_W.REQUESTING,), _W.REQUESTING, when=_C.more_to_ask, then=_C._ask_next),
+    Row(_T.SENT, (_W.REQUESTING,), _W.ORIENTING, when=_C.onward_known, then=_C._orient),
+    Row(_T.SEND_FAILED, (_W.REQUESTING,), _W.ORIENTING, when=_C.onward_known, then=_C._orient),
     Row(_T.SENT, (_W.REQUESTING,), _W.DESCENDING, then=_C._descend),
     Row(_T.SEND_FAILED, (_W.REQUESTING,), _W.DESCENDING, then=_C._descend),
+    Row(_T.MOVED, (_W.ORIENTING,), _W.DESCENDING, then=_C._descend),
+    Row(_T.PART_DONE, (_W.DESCENDING,), _W.ORIENTING, when=_C.descent_again, then=_C._turn_aside),
     Row(_T.PART_DONE, (_W.DESCENDING,), _W.RELEASING, then=_C._release_first),
     Row(_T.SENT, (_W.RELEASING,), _W.RELEASING, when=_C.more_to_ask, then=_C._release_next),
     Row(_T.SEND_FAILED, (_W.RELEASING,), _W.RELEASING, when=_C.more_to_ask, then=_C._release_next),

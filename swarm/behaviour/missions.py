@@ -80,6 +80,8 @@ class ChainPlan:
     """Sends of one command (each with the protocol's own retry budget) before it failed."""
     command_timeout_s: float = 30.0
     """How long a command may go without a result before it counts as failed."""
+    descent_attempts: int = 3
+    """Descents a walker runs, each turned a right angle from the last, while they stall."""
 
     def __post_init__(self) -> None:
         if not 2 <= len(self.roster) <= MAX_HOPS:
@@ -95,6 +97,8 @@ class ChainPlan:
             raise UsageError(f"link_dbm must be finite, got {self.link_dbm}")
         if not (isinstance(self.command_attempts, int) and self.command_attempts >= 1):
             raise UsageError(f"command_attempts must be >= 1, got {self.command_attempts!r}")
+        if not (isinstance(self.descent_attempts, int) and self.descent_attempts >= 1):
+            raise UsageError(f"descent_attempts must be >= 1, got {self.descent_attempts!r}")
         if not (math.isfinite(self.command_timeout_s) and self.command_timeout_s > 0):
             raise UsageError(f"command_timeout_s must be > 0, got {self.command_timeout_s}")
 

@@ -6,12 +6,19 @@ every test sees the chain's own commands and the approach's around each part.
 
 from __future__ import annotations
 
+import math
+from dataclasses import replace
+
+import pytest
+
+from swarm.behaviour.algorithms import Algorithm
 from swarm.behaviour.chain import Chain, ChainRole, SentryState, WalkerState
 from swarm.behaviour.chain_orders import Order
 from swarm.behaviour.compose import Scoped
-from swarm.behaviour.io import Action, Measure, Move, Report, ReportKind, Send, Start
+from swarm.behaviour.io import Action, Finish, Input, Measure, Move, Report, ReportKind, Send, Start
 from swarm.behaviour.missions import ChainPlan, Mission
 from swarm.machines import Nested, TableMachine
+from swarm.motion.commands import Drive, Motion, MotionDone, Turn
 from swarm.protocol.events import CommandResult, Completed, Delivered, Failed
 from swarm.protocol.message import Kind
 from tests.helpers.chain import Answering, one_look_ascent, one_look_descent
@@ -379,3 +386,104 @@ def test_an_order_for_the_bot_itself_that_comes_while_relaying_is_not_lost() -> 
     (send,) = [a for a in out if isinstance(a, Send)]
     bot.handle(result(send, ok=True), now=1.0)
     assert bot.state is WalkerState.REQUESTING
+
+
+# --- onward, and descents tried again -----------------------------------------------------
+
+
+class Scripted:
+    """A part that makes ``motions`` one after another, then finishes ``outcome``."""
+
+    input_budget = 10
+
+    def __init__(self, motions: list[Motion], outcome: str = "arrived") -> None:
+        self.name = "scripted"
+        self.state = ChainRole.WAITING
+        self.motions = list(motions)
+        self.outcome = outcome
+        self.finished = False
+        self._tag = 0
+
+    def handle(self, item: Input, *, now: float) -> list[Action]:
+        if isinstance(item, Start) or (isinstance(item, MotionDone) and item.tag == self._tag):
+            if self.motions:
+                self._tag += 1
+                return [Move(self._tag, self.motions.pop(0))]
+            self.finished = True
+            return [Finish.of(self.outcome)]
+        return []
+
+    def handle_timer(self, *, now: float) -> list[Action]:
+        return []
+
+    def next_deadline(self) -> float | None:
+        return None if self.finished else now_plus_one()
+
+
+def now_plus_one() -> float:
+    return 1e9
+
+
+def own_turns(actions: list[Action]) -> list[float]:
+    return [
+        a.motion.angle_rad
+        for a in actions
+        if isinstance(a, Move) and isinstance(a.motion, Turn) and not isinstance(a.tag, Scoped)
+    ]
+
+
+def test_an_explore_walker_turns_onward_from_the_last_two_sentries_it_met() -> None:
+    routes = {
+        1: [Turn(math.pi / 2), Drive(0.2, 2.0)],
+        2: [Turn(-math.pi / 4), Drive(0.2, 2.0), Turn(math.pi / 2)],
+    }
+    bot = Answering(
+        Chain(
+            EXPLORE,
+            3,
+            ascent=lambda plan, target, seed: Scripted(list(routes[target])),
+            descent=one_look_descent,
+        )
+    )
+    out = bot.give(order(Kind.ASCEND_START, (), (1, 2), src=2))
+    assert states_of(out) == [
+        "ASCENDING", "REQUESTING", "ORIENTING", "DESCENDING", "RELEASING", "STANDING"
+    ]  # fmt: skip
+    (turn,) = own_turns(out)
+    assert turn == pytest.approx(-math.pi / 2)
+    assert bot.chain.pose.heading_rad == pytest.approx(math.pi / 4)
+
+
+def test_no_onward_turn_without_a_baseline_or_with_the_paper_s_algorithm() -> None:
+    far = [Drive(0.2, 2.0)]
+    for plan, me, chain_ in (
+        (EXPLORE, 2, (1,)),
+        (replace(EXPLORE, algorithm=Algorithm.PAPER), 3, (1, 2)),
+    ):
+        bot = Answering(
+            Chain(plan, me, ascent=lambda p, t, s: Scripted(list(far)), descent=one_look_descent)
+        )
+        out = bot.give(order(Kind.ASCEND_START, (), chain_, src=1))
+        assert "ORIENTING" not in states_of(out)
+        assert own_turns(out) == []
+
+
+def test_a_stalled_descent_is_run_again_after_a_right_angle_up_to_the_attempts() -> None:
+    outcomes = iter(["stalled", "stalled", "stalled", "spread"])
+    bot = Answering(
+        Chain(
+            EXPLORE,
+            2,
+            ascent=one_look_ascent,
+            descent=lambda plan, ref, neighbours: Scripted([], next(outcomes)),
+        )
+    )
+    out = bot.give(order(Kind.ASCEND_START, (), (1,), src=1))
+    descents = notes(out, "descent")
+    assert [(n.get("outcome"), n.get("again")) for n in descents] == [
+        ("stalled", 2),
+        ("stalled", 3),
+        ("stalled", None),
+    ]
+    assert own_turns(out) == pytest.approx([math.pi / 2, -math.pi / 2])
+    assert bot.chain.state is SentryState.STANDING
