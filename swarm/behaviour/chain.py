@@ -37,8 +37,9 @@ It is the seed paper's Fig. 5 made explicit: two refined states, ``SENTRY`` and
   turns to face the way the chain has been going, from the last two sentries it met (at
   least ``MIN_BASELINE_M`` apart), so the descent's first legs go onward rather than back
   or into a wall. A descent that ends ``stalled`` (held by a wall or a corner, no robot
-  senses walls) is run again after a right-angle turn, alternately left and right, up
-  to the plan's ``descent_attempts``.
+  senses walls), or less than ``MIN_PROGRESS_M`` onward of the last sentry, is run again,
+  facing onward when that is known, else after a right-angle turn (alternately left and
+  right), up to the plan's ``descent_attempts``.
 - **Sentries** never move: no state of ``SENTRY`` or ``WAITING`` emits a ``Move``. They beacon
   only when asked (the bot's beacon controller answers TRANSMIT_START/STOP; the machine only
   notes it, for its history) and forward orders (:mod:`swarm.behaviour.chain_orders`).
@@ -55,7 +56,7 @@ It is the seed paper's Fig. 5 made explicit: two refined states, ``SENTRY`` and
   an order for this bot comes while it relays  hold it; obey it when the relay is over
   a malformed or unexpected order              report it; change nothing
   the walker's own turn overruns               halt, and descend from where it faces
-  a descent stalls                             turn a right angle and descend again
+  a descent stalls, or ends behind the chain   face onward (or turn aside) and descend again
   ===========================================  ==========================================
 
   A command *fails* when its cycle ends ``Failed`` (the protocol's retry budget) or when no
@@ -149,6 +150,9 @@ TURN_MARGIN_S = 5.0
 """How long past its planned time the chain's own turn may take before it is halted."""
 MIN_BASELINE_M = 1.0
 """The onward heading needs the last two sentries met at least this far apart."""
+MIN_PROGRESS_M = 1.0
+"""A descent that ends less than this far onward of the last sentry (by the walker's own
+dead reckoning) did not extend the chain: it is run again, facing onward."""
 
 
 def _wrap(angle_rad: float) -> float:
@@ -329,8 +333,11 @@ class Chain(MachineBehaviour[ChainState, ChainTrigger, ChainStep]):
     def descent_again(self, inp: ChainStep) -> bool:
         assert self.part is not None
         assert self.part.result is not None
-        outcome = self.part.result.outcome
-        return outcome in RETRIED_DESCENTS and self._descents < self.plan.descent_attempts
+        if self._descents >= self.plan.descent_attempts:
+            return False
+        progress = self._progress_m()
+        behind = progress is not None and progress < MIN_PROGRESS_M
+        return self.part.result.outcome in RETRIED_DESCENTS or behind
 
     def was_beaconing(self, inp: ChainStep) -> bool:
         return self._beaconing
@@ -430,8 +437,12 @@ class Chain(MachineBehaviour[ChainState, ChainTrigger, ChainStep]):
         assert self.part.result is not None
         self._note("descent", outcome=self.part.result.outcome, again=self._descents + 1)
         self.part = None
-        side = 1.0 if self._descents % 2 else -1.0
-        self._turn(side * math.pi / 2, inp.now)
+        onward = self._onward()
+        if onward is not None:
+            self._turn(_wrap(onward - self.pose.heading_rad), inp.now)
+        else:
+            side = 1.0 if self._descents % 2 else -1.0
+            self._turn(side * math.pi / 2, inp.now)
 
     def _descend(self, inp: ChainStep) -> None:
         self._command = None
@@ -533,6 +544,14 @@ class Chain(MachineBehaviour[ChainState, ChainTrigger, ChainStep]):
         if math.hypot(x1 - x0, y1 - y0) < MIN_BASELINE_M:
             return None
         return math.atan2(y1 - y0, x1 - x0)
+
+    def _progress_m(self) -> float | None:
+        """How far onward of the last sentry met the walker believes it is (None: unknown)."""
+        onward = self._onward()
+        if onward is None:
+            return None
+        x, y = self._met[self._chain[-1]]
+        return (self.pose.x_m - x) * math.cos(onward) + (self.pose.y_m - y) * math.sin(onward)
 
     def _request(self, asked: tuple[int, ...], now: float) -> None:
         self._asked = tuple(dict.fromkeys(asked))

@@ -446,12 +446,28 @@ def test_an_explore_walker_turns_onward_from_the_last_two_sentries_it_met() -> N
         )
     )
     out = bot.give(order(Kind.ASCEND_START, (), (1, 2), src=2))
-    assert states_of(out) == [
-        "ASCENDING", "REQUESTING", "ORIENTING", "DESCENDING", "RELEASING", "STANDING"
-    ]  # fmt: skip
-    (turn,) = own_turns(out)
-    assert turn == pytest.approx(-math.pi / 2)
+    assert states_of(out)[:4] == ["ASCENDING", "REQUESTING", "ORIENTING", "DESCENDING"]
+    assert own_turns(out)[0] == pytest.approx(-math.pi / 2)
     assert bot.chain.pose.heading_rad == pytest.approx(math.pi / 4)
+
+
+def test_a_descent_that_ends_behind_the_chain_is_run_again_facing_onward() -> None:
+    routes = {1: [Drive(0.2, 2.0)], 2: [Drive(0.2, 2.0), Turn(math.pi)]}
+    backs = iter([[Drive(0.2, 0.5)], [Drive(0.2, 0.3)], [Drive(0.2, 1.5)]])
+    bot = Answering(
+        Chain(
+            EXPLORE,
+            3,
+            ascent=lambda plan, target, seed: Scripted(list(routes[target])),
+            descent=lambda plan, ref, neighbours: Scripted(next(backs), "spread"),
+        )
+    )
+    out = bot.give(order(Kind.ASCEND_START, (), (1, 2), src=2))
+    # Faced onward (a half turn); 0.5 m, then 0.8 m: under 1 m on, so again, facing onward.
+    assert own_turns(out) == pytest.approx([-math.pi, 0.0, 0.0])
+    descents = notes(out, "descent")
+    assert [n.get("again") for n in descents] == [2, 3, None]
+    assert bot.chain.pose.x_m == pytest.approx(6.3)
 
 
 def test_no_onward_turn_without_a_baseline_or_with_the_paper_s_algorithm() -> None:
