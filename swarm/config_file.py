@@ -43,6 +43,7 @@ from typing import (
 )
 
 from pydantic import BaseModel, ConfigDict, ValidationError
+from pydantic_core import ErrorDetails
 
 from swarm.errors import ConfigError
 
@@ -90,13 +91,30 @@ def parse_data(data: Mapping[str, object], schema: type[S], source: str) -> S:
         return schema.model_validate(data)
     except ValidationError as exc:
         errors = exc.errors()
-        first = errors[0]
+        first = _first(schema, errors)
         error = _Error(
             first["type"], first["loc"], first.get("ctx", {}), first["input"], first["msg"]
         )
         path, problem = _describe(schema, error)
         more = f" (and {len(errors) - 1} more)" if len(errors) > 1 else ""
         fail(source, path, problem + more)
+
+
+def _first(schema: type[FileSchema], errors: list[ErrorDetails]) -> ErrorDetails:
+    """The error to name: the first, but for an array checked against the scalar member of
+    a scalar-or-array union (a sweep's axis), or a scalar against its array member (for
+    ``[2, 1]`` as ``int | list[int]``, the problem is element 1, not "must be an integer")."""
+    for error in errors:
+        loc = error["loc"]
+        tag = loc[-1] if loc else None
+        if not isinstance(tag, str):
+            return error
+        _, parent = _locate(schema, loc[:-1])
+        if _scalar_or_array(parent, tag) is None:
+            return error
+        if tag.startswith("list[") == isinstance(error["input"], list):
+            return error
+    return errors[0]
 
 
 def fail(source: str, path: str, problem: str) -> NoReturn:
@@ -174,7 +192,7 @@ def _locate(schema: type[FileSchema], loc: tuple[int | str, ...]) -> tuple[str, 
     """
     path, node = "", _bare(schema)
     for item in loc:
-        member = _tagged_member(node, item)
+        member = _tagged_member(node, item) or _scalar_or_array(node, item)
         if member is not None:
             node = member
             continue
@@ -207,6 +225,19 @@ def _tagged_member(node: object, tag: int | str) -> type[BaseModel] | None:
         ):
             return member
     return None
+
+
+def _scalar_or_array(node: object, tag: int | str) -> object | None:
+    """The member ``tag`` names of a union of one scalar type and one ``list`` of it (a
+    sweep's axis): pydantic names it ``constrained-int`` or ``list[constrained-int]``."""
+    if get_origin(node) not in (Union, types.UnionType) or not isinstance(tag, str):
+        return None
+    members = [_bare(m) for m in get_args(node)]
+    arrays = [m for m in members if get_origin(m) is list]
+    scalars = [m for m in members if get_origin(m) is not list]
+    if len(arrays) != 1 or len(scalars) != 1:
+        return None
+    return arrays[0] if tag.startswith("list[") else scalars[0]
 
 
 def _bare(node: object) -> object:

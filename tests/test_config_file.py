@@ -152,3 +152,27 @@ def test_decoded_data_and_checks_of_the_caller_use_the_same_form() -> None:
         fail("f.toml", "bots.01", "address 1 is taken")
     with pytest.raises(ConfigError, match=r"^f\.toml: empty$"):
         fail("f.toml", "", "empty")
+
+
+class Axis(FileSchema):
+    """A sweep's axis: one value or a list of them."""
+
+    bots: Annotated[int, Field(ge=2)] | list[Annotated[int, Field(ge=2)]] = 2
+    mode: Literal["api", "transparent"] | list[Literal["api", "transparent"]] = "api"
+
+
+@pytest.mark.parametrize(
+    ("data", "expected"),
+    [
+        ({"bots": 1}, "axis: bots: must be >= 2, got 1"),
+        ({"bots": 2.5}, "axis: bots: must be an integer, got 2.5"),
+        ({"bots": [2, 1]}, "axis: bots[1]: must be >= 2, got 1"),
+        ({"mode": ["api", "at"]}, 'axis: mode[1]: must be "api" or "transparent", got "at"'),
+    ],
+)
+def test_a_scalar_or_list_field_names_the_member_the_value_was_meant_for(
+    data: dict[str, object], expected: str
+) -> None:
+    with pytest.raises(ConfigError) as info:
+        parse_data(data, Axis, "axis")
+    assert str(info.value).startswith(expected)

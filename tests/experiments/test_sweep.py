@@ -61,7 +61,9 @@ def test_lists_are_axes_scalars_are_fixed_and_each_cell_runs_every_seed(tmp_path
 @pytest.mark.parametrize(
     ("text", "expected"),
     [
-        (GRID.replace('"ascent"', '"sim"'), "experiment"),
+        (GRID.replace('"ascent"', '"atoms"'), 'experiment: must be "ascent" or "sim"'),
+        (GRID + "bots = 3\n", "bots: unknown field (allowed: algorithm, antenna_gain_dbi,"),
+        (GRID.replace("[1.0, 3.0]", "[1.0, 0.0]"), "distance[1]: must be > 0, got 0.0"),
         (GRID + "bogus = 1\n", "bogus"),
         (GRID.replace("[1.0, 3.0]", "[]"), "distance: must not be an empty list"),
         (GRID.replace("[1.0, 3.0]", "0.0"), "distance"),
