@@ -36,10 +36,11 @@ It is the seed paper's Fig. 5 made explicit: two refined states, ``SENTRY`` and
   through it) and notes where it was when it arrived at each sentry. Before descending it
   turns to face the way the chain has been going, from the last two sentries it met (at
   least ``MIN_BASELINE_M`` apart), so the descent's first legs go onward rather than back
-  or into a wall. A descent that ends ``stalled`` (held by a wall or a corner, no robot
-  senses walls), or less than ``MIN_PROGRESS_M`` onward of the last sentry, is run again,
-  facing onward when that is known, else after a right-angle turn (alternately left and
-  right), up to the plan's ``descent_attempts``.
+  or into a wall, and the descent keeps that heading (``ONWARD_KEEP_SLOPE_DB_M``) until
+  its legs stop making progress. A descent that ends ``stalled`` (held by a wall or a
+  corner: no robot senses walls), or less than ``MIN_PROGRESS_M`` onward of the last
+  sentry, is run again, facing onward when that is known, else after a right-angle turn
+  (alternately left and right), up to the plan's ``descent_attempts``.
 - **Sentries** never move: no state of ``SENTRY`` or ``WAITING`` emits a ``Move``. They beacon
   only when asked (the bot's beacon controller answers TRANSMIT_START/STOP; the machine only
   notes it, for its history) and forward orders (:mod:`swarm.behaviour.chain_orders`).
@@ -150,6 +151,9 @@ TURN_MARGIN_S = 5.0
 """How long past its planned time the chain's own turn may take before it is halted."""
 MIN_BASELINE_M = 1.0
 """The onward heading needs the last two sentries met at least this far apart."""
+ONWARD_KEEP_SLOPE_DB_M = 1000.0
+"""Facing onward, our descent keeps its heading whatever the gradient says (it turns only
+when its legs stop making progress): in a corridor every turn is a wall."""
 MIN_PROGRESS_M = 1.0
 """A descent that ends less than this far onward of the last sentry (by the walker's own
 dead reckoning) did not extend the chain: it is run again, facing onward."""
@@ -449,7 +453,11 @@ class Chain(MachineBehaviour[ChainState, ChainTrigger, ChainStep]):
         self._motion_tag = self._motion_deadline = None
         self._descents += 1
         reference, *neighbours = self._asked
-        core = self._make_descent(self.plan, reference, tuple(neighbours) or (reference,))
+        plan = self.plan
+        if self._onward() is not None:
+            straight = replace(plan.descent, keep_slope_db_m=ONWARD_KEEP_SLOPE_DB_M)
+            plan = replace(plan, descent=straight)
+        core = self._make_descent(plan, reference, tuple(neighbours) or (reference,))
         name = "descent" if self._descents == 1 else f"descent{self._descents}"
         self._start_part(Part(name, core), inp.now)
 
