@@ -106,6 +106,14 @@ def register(sub: Any) -> None:
         "metrics count as an up link (default: %(default)s)",
     )
     add(
+        "--margin-db",
+        type=real_in(0.0, 20.0, unit=" dB"),
+        default=default.margin_db,
+        help="ours: where the descent stops, this far above --link-dbm (a check at rest "
+        "confirms each stop at 2 dB above it, or less if the margin is less; "
+        "default: %(default)s)",
+    )
+    add(
         "--hop-m",
         type=real_in(0.3, 20.0, unit=" m"),
         default=default.hop_m,
@@ -134,6 +142,7 @@ def _config(args: argparse.Namespace) -> MissionConfig:
             until_s=args.until,
             fidelity=Fidelity(args.fidelity),
             hop_m=args.hop_m,
+            margin_db=args.margin_db,
         )
     except UsageError as exc:
         raise ConfigError(str(exc)) from exc

@@ -92,8 +92,10 @@ class MissionConfig:
     fidelity: Fidelity = Fidelity.FRAMES
     hop_m: float = 1.0
     """Leapfrog's spacing of the starting chain."""
-    margin_db: float | None = None
-    """Our descent's stop margin over ``link_dbm`` (None: the descent's default)."""
+    margin_db: float = 3.0
+    """Our descent's stop margin over ``link_dbm``: the chain stops its walkers nearer the
+    minimal-connection level than the descent's own default (6 dB), since a check at rest
+    still confirms every stop at ``link_dbm + confirm_db`` (docs/missions.md)."""
     calibrate: bool = True
 
     def __post_init__(self) -> None:
@@ -105,6 +107,8 @@ class MissionConfig:
             raise UsageError(f"--until must be > 0 s, got {self.until_s}")
         if not (math.isfinite(self.link_dbm) and -100 <= self.link_dbm <= -30):
             raise UsageError(f"--link-dbm must be within -100..-30 dBm, got {self.link_dbm}")
+        if not (math.isfinite(self.margin_db) and 0 <= self.margin_db <= 20):
+            raise UsageError(f"--margin-db must be within 0..20 dB, got {self.margin_db}")
         if not (math.isfinite(self.hop_m) and 0.3 <= self.hop_m <= 20):
             raise UsageError(f"--hop-m must be within 0.3..20 m, got {self.hop_m}")
 
@@ -239,13 +243,10 @@ async def _calibrations(config: MissionConfig) -> list[Calibration]:
 def _plan(config: MissionConfig) -> ChainPlan:
     from swarm.behaviour.descent_config import DescentConfig
 
-    descent = DescentConfig()
-    if config.margin_db is not None:
-        descent = dataclasses.replace(
-            descent,
-            margin_db=config.margin_db,
-            confirm_db=min(descent.confirm_db, config.margin_db),
-        )
+    default = DescentConfig()
+    descent = dataclasses.replace(
+        default, margin_db=config.margin_db, confirm_db=min(default.confirm_db, config.margin_db)
+    )
     return ChainPlan(
         config.mission,
         tuple(range(1, config.bots + 1)),

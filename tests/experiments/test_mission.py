@@ -83,9 +83,11 @@ def test_sim_writes_its_four_outputs(tmp_path: Path, capsys: pytest.CaptureFixtu
 
 def test_the_paper_algorithm_runs_the_same_missions() -> None:
     config = MissionConfig(
-        bots=2, algorithm=Algorithm.PAPER, link_dbm=-60.0, until_s=60.0, calibrate=False
+        bots=2, algorithm=Algorithm.PAPER, link_dbm=-60.0, until_s=600.0, calibrate=False
     )
     run = run_mission(config)
-    assert run.record.end_s == pytest.approx(60.0, abs=0.6)
-    assert not run.completed
-    assert run.final_states["02"].startswith("WALKER")
+    assert run.completed
+    assert [(a.bot, a.target) for a in run.ascents] == [("02", "01")]
+    assert run.record.end_s < 600.0
+    moved = run.record.final_positions_m[1] - run.record.final_positions_m[0]
+    assert math.hypot(*moved) > 0.3
