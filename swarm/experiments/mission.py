@@ -28,6 +28,7 @@ import math
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 
@@ -303,11 +304,11 @@ async def _mission(config: MissionConfig, progress: ProgressFn | None) -> Missio
         _specs(config, sim, calibrations), Site(world=sim, observer=recorder, taps=recorder)
     )
     run = MissionRun(config, record)
+    queues = [collect(bot.behaviour.reports) for bot in bots if bot.behaviour is not None]
+    recorder.origin_s = asyncio.get_running_loop().time()
+    record.clock_offset_s = sim.sync()
     async with running(*bots, world=sim):
-        loop = asyncio.get_running_loop()
-        recorder.origin_s = loop.time()
-        record.clock_offset_s = sim.sync()
-        await _watch(config, sim, bots, run, recorder, progress)
+        await _watch(config, sim, bots, run, recorder, progress, queues)
     _close(run, sim, bots, recorder)
     return run
 
@@ -319,10 +320,12 @@ async def _watch(
     run: MissionRun,
     recorder: _Recorder,
     progress: ProgressFn | None,
+    queues: list[Any],
 ) -> None:
+    """Follow the reports (subscribed before the bots started, so none is missed) until
+    the mission is complete or ``until_s``."""
     loop = asyncio.get_running_loop()
     start_s = recorder.origin_s
-    queues = [collect(bot.behaviour.reports) for bot in bots if bot.behaviour is not None]
     merged: asyncio.Queue[BehaviourReport] = asyncio.Queue()
 
     async def pump(q: object) -> None:

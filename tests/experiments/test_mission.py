@@ -51,6 +51,8 @@ def test_a_short_explore_completes_with_every_bot_a_sentry_and_repeats_exactly()
     assert first.record.readings
     assert first.record.motor_commands
     assert first.record.battery
+    first_moves = [(c.bot, c.source, c.dest) for c in first.record.states if c.machine == "chain"]
+    assert first_moves[0] == ("01", "STANDING", "RELAYING")
     walked = first.record.final_positions_m[1] - first.record.final_positions_m[0]
     assert math.hypot(*walked) > 0.5
     again = run_mission(SHORT)
@@ -74,6 +76,7 @@ def test_sim_writes_its_four_outputs(tmp_path: Path, capsys: pytest.CaptureFixtu
     assert data["completed"], data["final_states"]
     assert sorted(data["final_positions"]) == ["01", "02", "03"]
     assert len(data["ascents"]) == 4
+    assert all(a["duration_s"] > 1.0 for a in data["ascents"]), data["ascents"]
     assert (tmp_path / "trajectories.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     assert (tmp_path / "rssi.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     log = lcm.EventLog(str(tmp_path / "run.lcmlog"), "r")
