@@ -285,7 +285,7 @@ def _readings(ax: Axes, record: MissionRecord, name: str, scale: float) -> None:
     heard = [r for r in record.readings if r.bot == name]
     step = max(1, -(-len(heard) // MAX_POINTS))
     kept = heard[::step]
-    note = f", every {step}th of {len(heard)}" if step > 1 else f", {len(heard)} readings"
+    note = f", 1 in {step} of {len(heard)} readings" if step > 1 else f", {len(heard)} readings"
     ax.set_title(
         f"{name}{' (anchor)' if name == record.anchor else ''}{note}", fontsize=9, loc="left"
     )
