@@ -28,11 +28,12 @@ import math
 import re
 import tomllib
 import types
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import (
     Annotated,
+    Any,
     Literal,
     NoReturn,
     TypeGuard,
@@ -43,7 +44,6 @@ from typing import (
 )
 
 from pydantic import BaseModel, ConfigDict, ValidationError
-from pydantic_core import ErrorDetails
 
 from swarm.errors import ConfigError
 
@@ -100,7 +100,7 @@ def parse_data(data: Mapping[str, object], schema: type[S], source: str) -> S:
         fail(source, path, problem + more)
 
 
-def _first(schema: type[FileSchema], errors: list[ErrorDetails]) -> ErrorDetails:
+def _first(schema: type[FileSchema], errors: Sequence[Mapping[str, Any]]) -> Mapping[str, Any]:
     """The error to name: the first, but for an array checked against the scalar member of
     a scalar-or-array union (a sweep's axis), or a scalar against its array member (for
     ``[2, 1]`` as ``int | list[int]``, the problem is element 1, not "must be an integer")."""
