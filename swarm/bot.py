@@ -261,10 +261,23 @@ def _sim_motor_port(spec: BotSpec, site: Site) -> MotorPort:
         raise ConfigError(f"{spec.motor_url}: {exc}") from exc
 
 
+def _lcm_motor_port(spec: BotSpec, site: Site) -> MotorPort:
+    from swarm.lcm_motor_port import LcmMotorPort
+
+    try:
+        return LcmMotorPort.open(spec.motor_url or "", spec.label)
+    except LinkError as exc:
+        raise ConfigError(str(exc)) from exc
+
+
 MOTOR_SCHEMES: dict[str, MotorPortBuilder] = {
     "sim": _sim_motor_port,
+    "udpm": _lcm_motor_port,
+    "memq": _lcm_motor_port,
 }
-"""Motor URL schemes and how each opens its port (LCM's come with ``run``)."""
+"""Motor URL schemes and how each opens its port: ``sim://ROBOT`` in a simulated world;
+LCM (``udpm://GROUP:PORT?ttl=N`` on a robot's network, ``memq://`` in one process) to the
+robot's ``zumy_lcm_node``, on ``<label>/base_cmd`` and ``<label>/carrier_state``."""
 
 
 def _motor_port(spec: BotSpec, site: Site) -> MotorPort:

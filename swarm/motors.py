@@ -3,8 +3,9 @@
 A :class:`MotorPort` is the only way bot code moves a robot. Two implementations share
 this interface and one contract test suite (``tests/sim/test_motor_port.py``):
 
-- hardware (LCM, to be written): publishes ``fearing.base_cmd`` on ``<bot>/base_cmd`` and
-  listens to ``<bot>/carrier_state`` for the battery voltage (docs/hardware.md §2.2);
+- hardware: :class:`swarm.lcm_motor_port.LcmMotorPort` publishes ``fearing.base_cmd`` on
+  ``<bot>/base_cmd`` and listens to ``<bot>/carrier_state`` for the battery voltage
+  (docs/hardware.md §2.2); the contract suite runs it over ``memq://``;
 - simulation: :class:`swarm.sim.motor_port.SimMotorPort` sets the wheel commands of one
   robot in a :class:`swarm.sim.world.World`.
 

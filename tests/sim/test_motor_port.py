@@ -2,8 +2,9 @@
 
 Each implementation supplies a *rig*: the port under test, a way to let time pass on the
 robot's side, and a way to see what the robot is really running (a test-only view that
-bot code never has). Today the only rig is the simulator's; an LCM rig (``memq://``, or a
-real Zumy when an environment variable names it) can be added to ``RIGS`` unchanged.
+bot code never has). The rigs: the simulator's, and LCM over ``memq://`` with a stand-in
+for the robot's ``zumy_lcm_node`` (it runs the last ``base_cmd`` it heard, with no watchdog,
+and publishes ``carrier_state`` every 0.5 s of the rig's time).
 """
 
 from __future__ import annotations
@@ -12,9 +13,12 @@ import math
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass
 
+import lcm
 import numpy as np
 import pytest
 
+from swarm.lcm_motor_port import LcmMotorPort
+from swarm.lcmtypes.fearing import base_cmd, carrier_state, header
 from swarm.motors import LIPO_2S_EMPTY_V, LIPO_2S_FULL_V, STOP, MotorCommand, MotorPort
 from swarm.sim.motor_port import SimMotorPort
 from swarm.sim.scene import RobotStart, Scene
@@ -48,7 +52,48 @@ def pair(command: MotorCommand | None) -> tuple[float, float]:
     return command.left, command.right
 
 
-RIGS: dict[str, Callable[[], Iterator[Rig]]] = {"sim": sim_rig}
+class NodeStandIn:
+    """The robot's side of the LCM rig: what a ``zumy_lcm_node`` does, on a memq:// LCM."""
+
+    def __init__(self, lc: lcm.LCM, bot: str) -> None:
+        self.lc = lc
+        self.bot = bot
+        self.duties = (0.0, 0.0)
+        self.voltage = 8.1
+        self.elapsed_s = 0.0
+        self.next_report_s = 0.5
+        lc.subscribe(f"{bot}/base_cmd", self._on_command)
+
+    def _on_command(self, channel: str, data: bytes) -> None:
+        msg = base_cmd.decode(data)
+        self.duties = (float(msg.left_cmd), float(msg.right_cmd))
+
+    def settle(self, port: LcmMotorPort, dt_s: float) -> None:
+        port.handle_pending()
+        self.elapsed_s += dt_s
+        while self.next_report_s <= self.elapsed_s:
+            state = carrier_state()
+            state.header = header()
+            state.battery_voltage = self.voltage
+            self.lc.publish(f"{self.bot}/carrier_state", state.encode())
+            self.voltage -= 0.001
+            self.next_report_s += 0.5
+        port.handle_pending()
+
+
+def lcm_rig() -> Iterator[Rig]:
+    lc = lcm.LCM("memq://")
+    port = LcmMotorPort(lc, "01", url="memq://")
+    node = NodeStandIn(lc, "01")
+
+    def applied() -> tuple[float, float]:
+        port.handle_pending()
+        return node.duties
+
+    yield Rig(port, lambda dt: node.settle(port, dt), applied)
+
+
+RIGS: dict[str, Callable[[], Iterator[Rig]]] = {"sim": sim_rig, "lcm-memq": lcm_rig}
 
 
 @pytest.fixture(params=sorted(RIGS))
