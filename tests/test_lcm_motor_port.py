@@ -78,3 +78,40 @@ def test_a_bad_lcm_motor_url_is_a_config_error() -> None:
 
     with pytest.raises(ConfigError, match="cannot open LCM"):
         _motor_port(BotSpec(3, "net://", motor_url="udpm://300.1.1.1:7667"), Site())
+
+
+def _namespace_works() -> bool:
+    import shutil
+    import subprocess
+
+    if shutil.which("unshare") is None or shutil.which("ip") is None:
+        return False
+    probe = subprocess.run(["unshare", "-n", "true"], capture_output=True, check=False)
+    return probe.returncode == 0
+
+
+@pytest.mark.skipif(not _namespace_works(), reason="needs unshare -n (a network namespace)")
+def test_the_port_over_udp_multicast_in_a_namespace_of_its_own() -> None:
+    import json
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parents[1]
+    script = (
+        "ip link set lo up && ip route add 224.0.0.0/4 dev lo && "
+        f"{sys.executable} -m tests.helpers.udpm_motor"
+    )
+    done = subprocess.run(
+        ["unshare", "-n", "sh", "-c", script],
+        capture_output=True,
+        text=True,
+        cwd=root,
+        timeout=60,
+        check=False,
+    )
+    assert done.returncode == 0, done.stderr
+    result = json.loads(done.stdout.strip().splitlines()[-1])
+    assert result["heard"][0] == [0.25, -0.25]
+    assert result["heard"][-1] == [0.0, 0.0]
+    assert result["voltage"] == pytest.approx(7.5)
