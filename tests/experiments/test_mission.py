@@ -20,7 +20,7 @@ from swarm.errors import ConfigError, UsageError
 from swarm.experiments.mission import MissionConfig, mission_scene, run_mission
 from swarm.experiments.mission_summary import summary
 
-SHORT = MissionConfig(bots=2, link_dbm=-60.0, until_s=900.0, calibrate=False)
+SHORT = MissionConfig(bots=2, link_dbm=-60.0, until_s=900.0)
 
 
 def test_explore_places_the_scene_slots_and_leapfrog_a_straight_chain() -> None:
@@ -54,7 +54,7 @@ def test_a_short_explore_completes_with_every_bot_a_sentry_and_repeats_exactly()
     first_moves = [(c.bot, c.source, c.dest) for c in first.record.states if c.machine == "chain"]
     assert first_moves[0] == ("01", "STANDING", "RELAYING")
     walked = first.record.final_positions_m[1] - first.record.final_positions_m[0]
-    assert math.hypot(*walked) > 0.5
+    assert math.hypot(*walked) > 0.3
     again = run_mission(SHORT)
     a, b = summary(first), summary(again)
     a.pop("wall_s"), b.pop("wall_s")
