@@ -27,9 +27,9 @@ from collections.abc import Callable
 from typing import Any
 
 import lcm
-import numpy as np
 
 from swarm.errors import LinkError, UsageError
+from swarm.lcmtypes import new_message
 from swarm.lcmtypes.fearing import base_cmd, carrier_state, header
 from swarm.motors import STOP, MotorCommand
 
@@ -116,9 +116,9 @@ class LcmMotorPort:
             pass
 
     def _send(self, command: MotorCommand) -> None:
-        wire = MotorCommand(float(np.float32(command.left)), float(np.float32(command.right)))
-        msg: Any = _new(base_cmd)
-        msg.header = _new(header)
+        wire = command.on_the_wire()
+        msg: Any = new_message(base_cmd)
+        msg.header = new_message(header)
         msg.header.seq = self._seq
         msg.header.time = self._clock()
         msg.left_cmd = wire.left
@@ -137,8 +137,3 @@ class LcmMotorPort:
             self._voltage = float(decoder.decode(data).battery_voltage)
         except ValueError:
             self.bad_messages += 1
-
-
-def _new(kind: type[Any]) -> Any:
-    """A new message of ``kind`` (lcm-gen's classes are untyped)."""
-    return kind()

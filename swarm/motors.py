@@ -43,6 +43,7 @@ Ground truth about the robot (its pose, collisions) is never reachable through a
 from __future__ import annotations
 
 import math
+import struct
 from dataclasses import dataclass
 from typing import Protocol, runtime_checkable
 
@@ -67,6 +68,10 @@ LIPO_2S_EMPTY_V = 6.6
 """An empty 2-cell LiPo (3.3 V per cell); below this the pack must not be used."""
 
 
+def _float32(value: float) -> float:
+    return float(struct.unpack("<f", struct.pack("<f", value))[0])
+
+
 def _check_duty(name: str, value: float) -> float:
     if isinstance(value, bool) or not isinstance(value, int | float):
         raise UsageError(f"{name} PWM must be a number, got {value!r}")
@@ -86,6 +91,10 @@ class MotorCommand:
     def __post_init__(self) -> None:
         object.__setattr__(self, "left", _check_duty("left", self.left))
         object.__setattr__(self, "right", _check_duty("right", self.right))
+
+    def on_the_wire(self) -> MotorCommand:
+        """The command as ``base_cmd`` carries it: each duty rounded to float32."""
+        return MotorCommand(_float32(self.left), _float32(self.right))
 
     @property
     def is_stop(self) -> bool:

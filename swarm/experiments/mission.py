@@ -26,7 +26,7 @@ import asyncio
 import dataclasses
 import math
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -36,13 +36,15 @@ from swarm.actors import vtime
 from swarm.actors.behaviour import BehaviourReport
 from swarm.actors.radio_config import RadioConfig
 from swarm.behaviour.algorithms import Algorithm
-from swarm.behaviour.chain import Chain, SentryState, WalkerState
+from swarm.behaviour.chain import CHAIN_STATES, Chain, SentryState
+from swarm.behaviour.descent_config import DescentConfig
 from swarm.behaviour.io import Behaviour, Report, ReportKind
 from swarm.behaviour.missions import ChainPlan, Mission
 from swarm.bot import Bot, BotSpec, Site, build_bots, running
 from swarm.calibrate import calibrate
 from swarm.calibrate_stations import simulated_robot, simulated_station
 from swarm.errors import ConfigError, UsageError
+from swarm.experiments.ascent_results import SUCCESS_RADIUS_M
 from swarm.experiments.mission_record import (
     BatteryReport,
     MissionRecord,
@@ -50,6 +52,7 @@ from swarm.experiments.mission_record import (
     Reading,
     StateChange,
 )
+from swarm.machines import state_paths
 from swarm.motion.calibration import Calibration
 from swarm.motors import MotorCommand
 from swarm.protocol.endpoint import Endpoint
@@ -124,10 +127,8 @@ class AscentRecord:
     final_distance_m: float
     outcome: str
     success: bool
-    """Arrived, and ended within :data:`ARRIVED_M` of the target."""
-
-
-ARRIVED_M = 0.3
+    """Arrived, and ended within ``SUCCESS_RADIUS_M`` (0.3 m) of the target, as in the
+    ascent experiment."""
 
 
 @dataclass(slots=True)
@@ -218,9 +219,8 @@ class _Recorder:
         self.submissions += 1
         self.checker.submitted(ep, seq, dst, kind, payload, now)
 
-    def sent(self, ep: Endpoint, messages: object, now: float) -> None:
-        assert isinstance(messages, list | tuple)
-        self.checker.sent(ep, [m for m in messages if isinstance(m, Message)], now)
+    def sent(self, ep: Endpoint, messages: Sequence[Message], now: float) -> None:
+        self.checker.sent(ep, messages, now)
 
     def observe(self, ep: Endpoint, event: Event, now: float) -> None:
         if isinstance(event, Failed):
@@ -242,8 +242,6 @@ async def _calibrations(config: MissionConfig) -> list[Calibration]:
 
 
 def _plan(config: MissionConfig) -> ChainPlan:
-    from swarm.behaviour.descent_config import DescentConfig
-
     default = DescentConfig()
     descent = dataclasses.replace(
         default, margin_db=config.margin_db, confirm_db=min(default.confirm_db, config.margin_db)
@@ -374,13 +372,11 @@ def _states(bots: list[Bot]) -> dict[str, str]:
     return {b.spec.label: _state_name(_core(b)) for b in bots}
 
 
+_PATHS = state_paths(CHAIN_STATES)
+
+
 def _state_name(core: Chain) -> str:
-    state = core.state
-    if isinstance(state, SentryState):
-        return f"SENTRY_{state.name}"
-    if isinstance(state, WalkerState):
-        return f"WALKER_{state.name}"
-    return state.name
+    return _PATHS[core.state]
 
 
 def _phase(bots: list[Bot]) -> str:
@@ -440,7 +436,7 @@ def _note(
                 t - walk_start.get(name, t),
                 distance,
                 outcome,
-                outcome == "arrived" and distance <= ARRIVED_M,
+                outcome == "arrived" and distance <= SUCCESS_RADIUS_M,
             )
         )
     return event == "mission_complete"

@@ -37,6 +37,7 @@ import lcm
 
 from swarm.errors import ConfigError
 from swarm.experiments.mission_record import MissionRecord
+from swarm.lcmtypes import new_message
 from swarm.lcmtypes.fearing import base_cmd, carrier_state, xbee
 from swarm.lcmtypes.swarm_msgs import pose, state_change
 
@@ -73,27 +74,22 @@ def write_lcm_log(record: MissionRecord, path: Path) -> dict[str, int]:
     return counts
 
 
-def _new(kind: type[Any]) -> Any:
-    """A new message of ``kind`` (lcm-gen's classes are untyped)."""
-    return kind()
-
-
 def _events(record: MissionRecord) -> Iterator[_Event]:
     """Every event, grouped by kind in the table's order, each kind in the record's order."""
     for command in record.motor_commands:
-        cmd = _new(base_cmd)
+        cmd = new_message(base_cmd)
         cmd.left_cmd, cmd.right_cmd = command.left, command.right
         yield command.time_s, channel_name(command.bot, "base_cmd"), cmd
     for report in record.battery:
-        state = _new(carrier_state)
+        state = new_message(carrier_state)
         state.battery_voltage = report.voltage_v
         yield report.time_s, channel_name(report.bot, "carrier_state"), state
     for reading in record.readings:
-        frame = _new(xbee)
+        frame = new_message(xbee)
         frame.rssi, frame.addr = round(reading.rssi_dbm), reading.sender
         yield reading.time_s, channel_name(reading.bot, "xbee"), frame
     for change in record.states:
-        moved = _new(state_change)
+        moved = new_message(state_change)
         moved.bot, moved.machine, moved.trigger = change.bot, change.machine, change.trigger
         moved.source, moved.dest = change.source, change.dest
         yield change.time_s, channel_name(change.bot, "state"), moved
@@ -109,7 +105,7 @@ def _poses(record: MissionRecord) -> Iterator[_Event]:
         samples.append((record.end_s, record.final_positions_m, record.final_headings_rad))
     for time_s, positions, headings in samples:
         for i, name in enumerate(record.names):
-            where = _new(pose)
+            where = new_message(pose)
             where.bot = name
             where.x_m, where.y_m = float(positions[i, 0]), float(positions[i, 1])
             where.heading_rad = float(headings[i])

@@ -10,3 +10,12 @@ the standard library.
 ``swarm_msgs.pose`` (a robot's ground-truth pose, for viewers and logs, never for bots) and
 ``swarm_msgs.state_change`` (one transition of one of a bot's machines) are the project's own.
 """
+
+from typing import Any
+
+__all__ = ["new_message"]
+
+
+def new_message(kind: type[Any]) -> Any:
+    """A new message of ``kind`` (lcm-gen's classes are untyped)."""
+    return kind()

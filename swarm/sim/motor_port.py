@@ -19,8 +19,6 @@ from __future__ import annotations
 
 from collections.abc import Callable
 
-import numpy as np
-
 from swarm.errors import UsageError
 from swarm.motors import STOP, MotorCommand
 from swarm.sim.world import Actuator, World
@@ -77,7 +75,7 @@ class SimMotorPort:
             self._closed = True
 
     def _send(self, command: MotorCommand) -> None:
-        wire = MotorCommand(float(np.float32(command.left)), float(np.float32(command.right)))
+        wire = command.on_the_wire()
         if self._before_command is not None:
             self._before_command()
         self._actuator.command(wire.left, wire.right)
