@@ -37,7 +37,6 @@ from swarm.actors.behaviour import BehaviourReport
 from swarm.actors.radio_config import RadioConfig
 from swarm.behaviour.algorithms import Algorithm
 from swarm.behaviour.chain import CHAIN_STATES, Chain, SentryState
-from swarm.behaviour.descent_config import DescentConfig
 from swarm.behaviour.io import Behaviour, Report, ReportKind
 from swarm.behaviour.missions import ChainPlan, Mission
 from swarm.bot import Bot, BotSpec, Site, build_bots, running
@@ -62,6 +61,7 @@ from swarm.rssi.readings import RssiObservation
 from swarm.sim.scene import Geometry, RobotStart, Scene, resolve_scene
 from swarm.sim.simworld import Fidelity, SimWorld
 from swarm.sim.world import WorldConfig
+from swarm.swarm_file import MissionSettings, mission_plan
 from swarm.testing import InvariantChecker, collect
 
 __all__ = [
@@ -242,17 +242,8 @@ async def _calibrations(config: MissionConfig) -> list[Calibration]:
 
 
 def _plan(config: MissionConfig) -> ChainPlan:
-    default = DescentConfig()
-    descent = dataclasses.replace(
-        default, margin_db=config.margin_db, confirm_db=min(default.confirm_db, config.margin_db)
-    )
-    return ChainPlan(
-        config.mission,
-        tuple(range(1, config.bots + 1)),
-        config.algorithm,
-        config.link_dbm,
-        descent=descent,
-    )
+    settings = MissionSettings(config.mission, config.algorithm, config.link_dbm, config.margin_db)
+    return mission_plan(tuple(range(1, config.bots + 1)), settings)
 
 
 def _specs(config: MissionConfig, sim: SimWorld, calibrations: list[Calibration]) -> list[BotSpec]:
