@@ -42,6 +42,7 @@ COMMAND_MODULES: tuple[str, ...] = (
     "swarm.cli.sweep",
     "swarm.cli.sim",
     "swarm.cli.run",
+    "swarm.cli.up",
 )
 
 _DESCRIPTION = """\
