@@ -29,6 +29,7 @@ import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 from swarm.errors import ConfigError, LinkError
 
@@ -146,11 +147,10 @@ async def _pump(
 async def _wait_ready(
     ready: asyncio.Future[str], world: asyncio.subprocess.Process, timeout_s: float
 ) -> str:
-    ended = asyncio.ensure_future(world.wait())
+    ended: asyncio.Future[Any] = asyncio.ensure_future(world.wait())
+    waits: set[asyncio.Future[Any]] = {ready, ended}
     try:
-        done, _ = await asyncio.wait(
-            {ready, ended}, timeout=timeout_s, return_when="FIRST_COMPLETED"
-        )
+        done, _ = await asyncio.wait(waits, timeout=timeout_s, return_when="FIRST_COMPLETED")
     finally:
         ended.cancel()
     if ready in done:
