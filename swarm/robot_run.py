@@ -12,8 +12,9 @@ and against ``python -m swarm world`` (ptys, multicast on one machine).
 - **Guard.** Unless ``guard`` is off, a ``motor-guard`` process (:mod:`swarm.motor_guard`)
   is started first, in its own session, to stop the robot if this process dies; a clean
   exit stops the motors itself and then ends the guard.
-- **Output.** One line per protocol delivery, command outcome, state change and behaviour
-  note, on ``out``, each prefixed by the bot's name and the seconds since start:
+- **Output.** One line per protocol delivery, command outcome, state change, behaviour
+  note and log record of the stack (``log warning 02:radio: link up again after 0.412 s``),
+  on ``out``, each prefixed by the bot's name and the seconds since start:
   ``02 t=12.345 delivered ASCEND_START from 1 epoch=3 seq=1``. Tests read these lines.
 - **Log.** With ``log``, a :class:`~swarm.live_log.LiveLog` of the frames heard, the motor
   commands and the state changes.
@@ -30,6 +31,7 @@ from __future__ import annotations
 
 import asyncio
 import contextlib
+import logging
 import subprocess
 import time
 from collections.abc import Iterator, Sequence
@@ -55,6 +57,17 @@ from swarm.swarm_file import MissionSettings, SwarmConfig, mission_plan
 from swarm.testing import collect
 
 __all__ = ["RunOptions", "run_robot"]
+
+
+class _LogLines(logging.Handler):
+    """The stack's log records (a radio reconnecting...) as lines of the run's output."""
+
+    def __init__(self, printer: _Printer) -> None:
+        super().__init__(logging.INFO)
+        self._printer = printer
+
+    def emit(self, record: logging.LogRecord) -> None:
+        self._printer.line(f"log {record.levelname.lower()} {record.getMessage()}")
 
 
 @dataclass(frozen=True, slots=True)
@@ -164,6 +177,7 @@ async def run_robot(options: RunOptions, stop: asyncio.Event, out: TextIO) -> Bo
     with _guarded(options, spec, printer), contextlib.ExitStack() as stack:
         if log is not None:
             stack.callback(log.close)
+        stack.enter_context(_logging_to(printer))
         bot = build_bot(spec, Site(observer=printer, taps=log))
         assert bot.behaviour is not None
         reports = collect(bot.behaviour.reports)
@@ -186,6 +200,21 @@ async def _serve(reports: Mailbox[BehaviourReport], printer: _Printer, stop: asy
                 getting.cancel()
     finally:
         stopping.cancel()
+
+
+@contextlib.contextmanager
+def _logging_to(printer: _Printer) -> Iterator[None]:
+    handler = _LogLines(printer)
+    root = logging.getLogger("swarm")
+    level = root.level
+    root.addHandler(handler)
+    if root.getEffectiveLevel() > logging.INFO:
+        root.setLevel(logging.INFO)
+    try:
+        yield
+    finally:
+        root.removeHandler(handler)
+        root.setLevel(level)
 
 
 @contextlib.contextmanager

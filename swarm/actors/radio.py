@@ -170,6 +170,8 @@ class RadioActor(Actor[BeaconControl]):
         self.outcomes: Source[Outcome] = Source(f"{self.name}:outcomes")
         """The outcome of every sent message (not beacons); published without waiting."""
         self._sends: dict[int, asyncio.Future[Outcome]] = {}
+        self._down_since: float | None = None
+        """Loop time the link went down at, while it is down after having been up."""
         self._at_calls: dict[int, asyncio.Future[bytes]] = {}
         self._wake = asyncio.Event()  # the writer's: the core has a frame
         self._wakeup = asyncio.Event()  # the run loop's: the link moved, or a stop
@@ -486,10 +488,16 @@ class RadioActor(Actor[BeaconControl]):
             future.set_exception(event.error)
 
     def _on_link_changed(self, event: LinkChanged) -> None:
+        now = asyncio.get_running_loop().time()
         if event.state is LinkState.UP:
             self._mark_started()
+            if self._down_since is not None:
+                log.warning("%s: link up again after %.3f s", self.name, now - self._down_since)
+                self._down_since = None
         elif event.state is LinkState.WAITING:
-            delay = (self._host.retry_at or 0.0) - asyncio.get_running_loop().time()
+            if self._down_since is None:
+                self._down_since = now
+            delay = (self._host.retry_at or 0.0) - now
             log.warning("%s: %s; reconnecting in %g s", self.name, event.error, delay)
         self._wakeup.set()
 
