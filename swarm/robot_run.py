@@ -56,7 +56,12 @@ from swarm.protocol.message import Kind, Message
 from swarm.swarm_file import MissionSettings, SwarmConfig, mission_plan
 from swarm.testing import collect
 
-__all__ = ["RunOptions", "run_robot"]
+__all__ = ["GUARD_QUIET_S", "RunOptions", "run_robot"]
+
+GUARD_QUIET_S = 0.4
+"""The guard's quiet time under ``run``: the motor actor sends its command again every
+0.1 s (:data:`swarm.actors.motor.DEFAULT_REFRESH_S`), so the last command is at most
+0.1 s older than the bot's death, and 0.4 s of quiet stops the robot within 0.5 s of it."""
 
 
 class _LogLines(logging.Handler):
@@ -82,7 +87,7 @@ class RunOptions:
     mission: MissionSettings | None = None
     log: Path | None = None
     guard: bool = True
-    guard_quiet_s: float = 0.5
+    guard_quiet_s: float = GUARD_QUIET_S
 
 
 class _Printer:

@@ -12,7 +12,7 @@ from typing import Any
 from swarm.behaviour.algorithms import Algorithm
 from swarm.behaviour.missions import Mission
 from swarm.cli.argtypes import integer_in, non_empty_path, positive_float, real_in
-from swarm.robot_run import RunOptions, run_robot
+from swarm.robot_run import GUARD_QUIET_S, RunOptions, run_robot
 from swarm.swarm_file import load_swarm_file
 
 __all__ = ["register"]
@@ -72,8 +72,10 @@ def register(sub: Any) -> None:
     add(
         "--guard-quiet-s",
         type=positive_float,
-        default=0.5,
-        help="the guard stops the robot after this long without commands (default 0.5)",
+        default=GUARD_QUIET_S,
+        help="the guard stops the robot after this long without commands (default "
+        f"{GUARD_QUIET_S:g}: with the motors' 0.1 s refresh, within 0.5 s of this process's "
+        "death)",
     )
     parser.set_defaults(func=run)
 
