@@ -19,7 +19,7 @@ they share, the mission, and where the key and the calibration are.
 
     [[bots]]                # one table per bot; the roster is their order
     address = 1
-    name = "01"             # LCM channel prefix: <name>/base_cmd, <name>/carrier_state
+    name = "/002"           # LCM channel prefix, the Zumy's id (~/zc_id): /002/base_cmd
     port = "serial:///dev/ttyUSB0?baud=57600&api=1"
 
 Paths in the file are relative to the file's own directory. ``python -m swarm world``
@@ -219,7 +219,7 @@ def _checked(file: _SwarmFile, source: str, base: Path) -> SwarmConfig:
                 f"bots[{i}].name",
                 f"{entry.label!r} is bots[{names[entry.label]}]'s name already",
             )
-        if "/" in entry.label or not entry.label.isprintable():
+        if not entry.label.isprintable() or any(c.isspace() for c in entry.label):
             fail(source, f"bots[{i}].name", f"{entry.label!r} cannot prefix an LCM channel")
         addresses[entry.address], names[entry.label] = i, i
         bots.append(entry)

@@ -41,6 +41,11 @@ port = "serial:///dev/ttyUSB1"
 address = 3
 name = "r3"
 port = "serial:///dev/ttyUSB2"
+
+[[bots]]
+address = 4
+name = "/004"
+port = "serial:///dev/ttyUSB3"
 """
 
 
@@ -48,7 +53,8 @@ def test_a_swarm_file_is_read_with_paths_from_its_own_directory(tmp_path: Path) 
     path = tmp_path / "swarm.toml"
     path.write_text(GOOD)
     config = load_swarm_file(path)
-    assert config.roster == (1, 2, 3)
+    assert config.roster == (1, 2, 3, 4)
+    assert config.bot(4).label == "/004"
     assert config.bot(2).label == "bot2"
     assert config.calibration_file == tmp_path / "cal.toml"
     assert config.mission == MissionSettings(Mission.LEAPFROG, link_dbm=-60.0)
@@ -72,7 +78,7 @@ def test_what_format_writes_reads_back_equal() -> None:
     [
         (("address = 2", "address = 1"), "swarm.toml: bots[1].address: bot 1 is bots[0] already"),
         (('name = "r3"', 'name = "01"'), "swarm.toml: bots[2].name: '01' is bots[0]'s name"),
-        (('name = "r3"', 'name = "a/b"'), "swarm.toml: bots[2].name: 'a/b' cannot prefix"),
+        (('name = "r3"', 'name = "a b"'), "swarm.toml: bots[2].name: 'a b' cannot prefix"),
         (("channel = 0x0C", "channel = 0x40"), "swarm.toml: swarm: channel must be"),
         (("link_dbm = -60", "link_dbm = -10"), "swarm.toml: mission.link_dbm"),
         (('kind = "leapfrog"', 'kind = "walk"'), "swarm.toml: mission.kind"),
@@ -99,7 +105,7 @@ def test_a_leapfrog_of_two_bots_is_refused_as_the_mission(tmp_path: Path) -> Non
 
 def test_a_bot_the_file_does_not_have_is_named(tmp_path: Path) -> None:
     config = parse_swarm_file(GOOD, "s.toml")
-    with pytest.raises(ConfigError, match=r"s.toml: bots: no bot 9; the file has bots 1, 2, 3"):
+    with pytest.raises(ConfigError, match=r"s.toml: bots: no bot 9; the file has bots 1, 2, 3, 4"):
         config.bot(9)
 
 
