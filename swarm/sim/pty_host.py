@@ -172,6 +172,11 @@ class PtyHost:
     def emulator(self) -> XBeeEmulator:
         return self._emulator
 
+    @property
+    def unplugged(self) -> bool:
+        """True once :meth:`unplug` (or :meth:`close`) has closed the master."""
+        return self._stream.closed
+
     async def run(self) -> None:
         """Run the emulator until unplugged (or cancelled); then release the pty."""
         try:

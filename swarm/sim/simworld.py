@@ -10,7 +10,9 @@ A :class:`SimWorld` owns
   transmission,
 - at ``bytes`` fidelity (the default), one :class:`~swarm.sim.emulator.XBeeEmulator` per
   robot (robot ``i`` is node ``i``), each behind an in-memory pipe whose host end a bot's
-  radio actor opens as ``emulated://<robot name>``; at ``frames`` fidelity
+  radio actor opens as ``emulated://<robot name>`` (:attr:`SerialKind.PIPE`), or on a pty
+  of its own that a bot in another process opens as ``serial://PATH?baud=57600&api=1``
+  (:attr:`SerialKind.PTY`, see "Modules on ptys" below); at ``frames`` fidelity
   (:class:`Fidelity`), no modules: a bot's radio is a
   :class:`~swarm.sim.frame_radio.FrameRadio` on the same medium (``frames://<robot name>``,
   :meth:`SimWorld.frame_radio`).
@@ -26,6 +28,20 @@ runs far faster than real time and is deterministic for a seed; on an ordinary a
 loop it runs at wall-clock speed (real-time mode, for bots in other processes).
 :meth:`SimWorld.run` keeps the world advancing between transmissions, every ``tick_s``.
 
+Modules on ptys
+---------------
+With ``serial=SerialKind.PTY`` each module is a :class:`~swarm.sim.pty_host.PtyHost`. A
+pty's ``/dev/pts/K`` cannot be opened again once its master is closed, so with
+``link_dir`` each robot also gets a stable symlink ``link_dir/<name>`` to its current
+``/dev/pts/K`` (as udev's ``/dev/serial/by-id`` names a robot's USB adapter), and
+:meth:`SimWorld.url` names the link. :meth:`SimWorld.unplug` closes the pty's master (the
+bot's open port fails) and removes the link (opening it fails, like an unplugged USB
+device); :meth:`SimWorld.replug` serves a fresh pty and a fresh emulator for the same
+node (a module back from a power loss: its settings are the defaults again, so the bot's
+radio must configure it anew, as its radio actor does on every connection) and points the
+link at it. :meth:`SimWorld.close` releases every pty and removes the links; :meth:`run`
+does so when it ends.
+
 Guaranteed: one ``seed`` fixes everything random in the world (robot parameters and
 floor noise, the channel's fields and fading, the medium's backoffs and faults).
 Not guaranteed: a robot name that is not a valid URL host cannot be opened as
@@ -35,9 +51,12 @@ Not guaranteed: a robot name that is not a valid URL host cannot be opened as
 from __future__ import annotations
 
 import asyncio
+import contextlib
 import enum
 import logging
+import os
 from collections.abc import Sequence
+from pathlib import Path
 
 import numpy as np
 
@@ -51,12 +70,13 @@ from swarm.sim.frame_radio import FrameAir, FrameRadio
 from swarm.sim.medium import Medium, MediumConfig
 from swarm.sim.motor_port import SimMotorPort
 from swarm.sim.pipe import PipeEnd
+from swarm.sim.pty_host import PtyHost
 from swarm.sim.robot import RobotParams
 from swarm.sim.scene import Scene, default_scene
 from swarm.sim.world import GroundTruth, World, WorldConfig
 from swarm.transport import ByteStream, PortSpec
 
-__all__ = ["Fidelity", "SimWorld"]
+__all__ = ["Fidelity", "SerialKind", "SimWorld"]
 
 log = logging.getLogger(__name__)
 
@@ -68,6 +88,15 @@ class Fidelity(enum.Enum):
     """Emulated XBee firmware behind an in-memory serial pipe, and the real radio actor."""
     FRAMES = "frames"
     """Frames on the same medium, the serial lines as arithmetic (:mod:`swarm.sim.frame_radio`)."""
+
+
+class SerialKind(enum.Enum):
+    """Where a ``bytes`` world serves its emulated modules."""
+
+    PIPE = "pipe"
+    """In-memory pipes, for bots in this process (``emulated://NAME``)."""
+    PTY = "pty"
+    """Ptys, for bots in other processes (``serial://PATH?baud=57600&api=1``)."""
 
 
 class SimWorld:
@@ -85,6 +114,8 @@ class SimWorld:
         robot_params: Sequence[RobotParams] | None = None,
         tick_s: float = 0.05,
         fidelity: Fidelity = Fidelity.BYTES,
+        serial: SerialKind = SerialKind.PIPE,
+        link_dir: Path | None = None,
     ) -> None:
         if not tick_s > 0:
             raise UsageError(f"SimWorld tick_s must be > 0, got {tick_s}")
@@ -114,10 +145,18 @@ class SimWorld:
         self._module_config = module_config or ModuleConfig()
         self.air = FrameAir(self.medium)
         """The shared delivery of the ``frames`` radios."""
+        self.serial = serial
+        self.link_dir = link_dir
         self._emulators: dict[str, XBeeEmulator] = {}
         self._hosts: dict[str, PipeEnd] = {}
+        self._ptys: dict[str, PtyHost] = {}
+        self._group: asyncio.TaskGroup | None = None
+        self._tasks: dict[str, asyncio.Task[None]] = {}
+        if fidelity is Fidelity.FRAMES:
+            return
         for node, name in enumerate(self.world.names):
-            if fidelity is Fidelity.FRAMES:
+            if serial is SerialKind.PTY:
+                self._plug(name)
                 continue
             emulator, host = emulated_module(
                 self.medium, node, module_config, name=f"emulated://{name}"
@@ -136,8 +175,12 @@ class SimWorld:
         return self.world.truth
 
     def url(self, robot: str) -> str:
-        """The radio URL of this robot's XBee: ``emulated://`` or ``frames://`` by fidelity."""
+        """The radio URL of this robot's XBee: ``emulated://`` or ``frames://`` by fidelity,
+        ``serial://`` (the stable link if there is one) for modules on ptys."""
         self._check(robot)
+        if robot in self._ptys:
+            cfg = self._module_config
+            return f"serial://{self.port_path(robot)}?baud={cfg.baud}&api={cfg.api_mode}"
         return (
             f"{self.fidelity.value if self.fidelity is Fidelity.FRAMES else 'emulated'}://{robot}"
         )
@@ -176,7 +219,7 @@ class SimWorld:
         if spec.path not in self._hosts:
             if spec.path in self.names:
                 raise ConfigError(
-                    f"emulated://{spec.path}: this world runs at frames fidelity; "
+                    f"emulated://{spec.path}: this world's radios are not in-memory pipes; "
                     f"its radios are {self.url(spec.path)}"
                 )
             raise ConfigError(f"emulated://{spec.path}: {self._unknown(spec.path)}")
@@ -185,12 +228,50 @@ class SimWorld:
     def stream(self, robot: str) -> PipeEnd:
         """The host end of a robot's emulated module (``bytes`` fidelity)."""
         self._check_bytes(robot)
+        if robot not in self._hosts:
+            raise UsageError(f"robot {robot!r}: its module is on a pty, {self.url(robot)}")
         return self._hosts[robot]
 
     def emulator(self, robot: str) -> XBeeEmulator:
         """A robot's emulated module (``bytes`` fidelity)."""
         self._check_bytes(robot)
         return self._emulators[robot]
+
+    def pty_path(self, robot: str) -> str:
+        """The device of a robot's module on a pty now (``/dev/pts/K``); it changes on replug."""
+        return self._pty(robot).path
+
+    def port_path(self, robot: str) -> str:
+        """The path a bot opens: the robot's stable link if the world has ``link_dir``."""
+        host = self._pty(robot)
+        return host.path if self.link_dir is None else str(self.link_dir / robot)
+
+    def plugged(self, robot: str) -> bool:
+        """False between :meth:`unplug` and :meth:`replug` of a module on a pty."""
+        return not self._pty(robot).unplugged
+
+    def unplug(self, robot: str) -> None:
+        """Pull a robot's module out: close its pty and remove its link (idempotent)."""
+        self._pty(robot).unplug()
+        if self.link_dir is not None:
+            with contextlib.suppress(FileNotFoundError):
+                (self.link_dir / robot).unlink()
+
+    async def replug(self, robot: str) -> None:
+        """Plug a fresh module, at its defaults, in for a robot unplugged before."""
+        if self.plugged(robot):
+            raise UsageError(f"robot {robot!r}: its module is plugged in")
+        old = self._tasks.pop(robot, None)
+        if old is not None:
+            await asyncio.wait([old])  # the old emulator detaches from the medium as it ends
+        self._plug(robot)
+        if self._group is not None:
+            self._start(robot)
+
+    def close(self) -> None:
+        """Release every pty and remove the links (idempotent)."""
+        for robot in self._ptys:
+            self.unplug(robot)
 
     def motor_port(self, robot: str) -> SimMotorPort:
         """The motor port of one robot (it reaches only that robot's wheels and battery).
@@ -212,10 +293,41 @@ class SimWorld:
 
     async def run(self) -> None:
         """Run every emulated module and keep the world advancing, until cancelled."""
-        async with asyncio.TaskGroup() as group:
-            for emulator in self._emulators.values():
-                group.create_task(emulator.run())
-            group.create_task(self._clock())
+        try:
+            async with asyncio.TaskGroup() as group:
+                self._group = group
+                for name in self._emulators:
+                    self._start(name)
+                group.create_task(self._clock())
+        finally:
+            self._group = None
+            self.close()
+
+    def _start(self, robot: str) -> None:
+        assert self._group is not None
+        host = self._ptys.get(robot)
+        run = self._emulators[robot].run() if host is None else host.run()
+        self._tasks[robot] = self._group.create_task(run, name=f"module:{robot}")
+
+    def _plug(self, robot: str) -> None:
+        host = PtyHost(self.medium, self.names.index(robot), self._module_config)
+        self._ptys[robot] = host
+        self._emulators[robot] = host.emulator
+        if self.link_dir is None:
+            return
+        self.link_dir.mkdir(parents=True, exist_ok=True)
+        link = self.link_dir / robot
+        fresh = self.link_dir / f".{robot}.new"
+        with contextlib.suppress(FileNotFoundError):
+            fresh.unlink()
+        fresh.symlink_to(host.path)
+        os.replace(fresh, link)
+
+    def _pty(self, robot: str) -> PtyHost:
+        self._check(robot)
+        if robot not in self._ptys:
+            raise UsageError(f"robot {robot!r}: this world's modules are not on ptys")
+        return self._ptys[robot]
 
     async def _clock(self) -> None:
         loop = asyncio.get_running_loop()

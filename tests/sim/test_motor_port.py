@@ -2,9 +2,10 @@
 
 Each implementation supplies a *rig*: the port under test, a way to let time pass on the
 robot's side, and a way to see what the robot is really running (a test-only view that
-bot code never has). The rigs: the simulator's, and LCM over ``memq://`` with a stand-in
-for the robot's ``zumy_lcm_node`` (it runs the last ``base_cmd`` it heard, with no watchdog,
-and publishes ``carrier_state`` every 0.5 s of the rig's time).
+bot code never has). The rigs: the simulator's, and LCM over ``memq://`` to the emulated
+``zumy_lcm_node`` of a simulated robot (:mod:`swarm.sim.zumy_node`: it runs the last
+``base_cmd`` it heard, with no watchdog, and publishes ``carrier_state`` every 0.5 s of the
+rig's time).
 """
 
 from __future__ import annotations
@@ -18,11 +19,11 @@ import numpy as np
 import pytest
 
 from swarm.lcm_motor_port import LcmMotorPort
-from swarm.lcmtypes.fearing import base_cmd, carrier_state, header
 from swarm.motors import LIPO_2S_EMPTY_V, LIPO_2S_FULL_V, STOP, MotorCommand, MotorPort
 from swarm.sim.motor_port import SimMotorPort
 from swarm.sim.scene import RobotStart, Scene
 from swarm.sim.world import World
+from swarm.sim.zumy_node import REPORT_PERIOD_S, ZumyNode, handle_pending
 from tests.helpers.errors import raises_usage_error
 
 
@@ -52,45 +53,38 @@ def pair(command: MotorCommand | None) -> tuple[float, float]:
     return command.left, command.right
 
 
-class NodeStandIn:
-    """The robot's side of the LCM rig: what a ``zumy_lcm_node`` does, on a memq:// LCM."""
+class NodeRig:
+    """The robot's side of the LCM rig: the emulated ``zumy_lcm_node`` of a simulated robot,
+    on the port's own memq:// LCM, reporting every 0.5 s of the rig's time."""
 
-    def __init__(self, lc: lcm.LCM, bot: str) -> None:
+    def __init__(self, lc: lcm.LCM) -> None:
+        scene = Scene(6.0, 4.0, robots=(RobotStart("01", 3.0, 2.0), RobotStart("02", 1.0, 1.0)))
+        self.world = World(scene, rng=np.random.default_rng(0))
         self.lc = lc
-        self.bot = bot
-        self.duties = (0.0, 0.0)
-        self.voltage = 8.1
-        self.elapsed_s = 0.0
-        self.next_report_s = 0.5
-        lc.subscribe(f"{bot}/base_cmd", self._on_command)
+        self.node = ZumyNode(lc, self.world, "01")
+        self.next_report_s = REPORT_PERIOD_S
 
-    def _on_command(self, channel: str, data: bytes) -> None:
-        msg = base_cmd.decode(data)
-        self.duties = (float(msg.left_cmd), float(msg.right_cmd))
+    def settle(self, dt_s: float) -> None:
+        handle_pending(self.lc)
+        end_s = self.world.now_s + dt_s
+        while self.next_report_s <= end_s:
+            self.world.advance_to(self.next_report_s)
+            self.node.report()
+            self.next_report_s += REPORT_PERIOD_S
+        self.world.advance_to(end_s)
+        handle_pending(self.lc)
 
-    def settle(self, port: LcmMotorPort, dt_s: float) -> None:
-        port.handle_pending()
-        self.elapsed_s += dt_s
-        while self.next_report_s <= self.elapsed_s:
-            state = carrier_state()
-            state.header = header()
-            state.battery_voltage = self.voltage
-            self.lc.publish(f"{self.bot}/carrier_state", state.encode())
-            self.voltage -= 0.001
-            self.next_report_s += 0.5
-        port.handle_pending()
+    def applied(self) -> tuple[float, float]:
+        handle_pending(self.lc)
+        left, right = self.world.truth.wheel_commands()[0]
+        return float(left), float(right)
 
 
 def lcm_rig() -> Iterator[Rig]:
     lc = lcm.LCM("memq://")
     port = LcmMotorPort(lc, "01", url="memq://")
-    node = NodeStandIn(lc, "01")
-
-    def applied() -> tuple[float, float]:
-        port.handle_pending()
-        return node.duties
-
-    yield Rig(port, lambda dt: node.settle(port, dt), applied)
+    node = NodeRig(lc)
+    yield Rig(port, node.settle, node.applied)
 
 
 RIGS: dict[str, Callable[[], Iterator[Rig]]] = {"sim": sim_rig, "lcm-memq": lcm_rig}
