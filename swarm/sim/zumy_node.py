@@ -18,6 +18,7 @@ Guaranteed:
   (the robot's motor board would not run it either).
 - The voltage published is the robot's own last battery report (the world's low-pass
   filtered reading), or its terminal voltage before the first report.
+- A publication that fails is a :class:`~swarm.errors.LinkError` naming the channel.
 - ``tap(channel, data)`` sees every command heard and every state published, as sent.
 
 Not guaranteed: the node's ``header.time`` is the wall clock (as on a robot), not the
@@ -34,6 +35,7 @@ from typing import Any
 
 import lcm
 
+from swarm.errors import LinkError
 from swarm.lcmtypes import new_message
 from swarm.lcmtypes.fearing import base_cmd, carrier_state, header
 from swarm.sim.world import World
@@ -100,7 +102,10 @@ class ZumyNode:
         msg.battery_voltage = self.voltage()
         data: bytes = msg.encode()
         channel = f"{self._robot}/carrier_state"
-        self._lc.publish(channel, data)
+        try:
+            self._lc.publish(channel, data)
+        except OSError as exc:
+            raise LinkError(f"cannot publish {channel}: {exc}") from exc
         self._seq = (self._seq + 1) % 2**31
         if self._tap is not None:
             self._tap(channel, data)

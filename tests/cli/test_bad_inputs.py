@@ -131,6 +131,22 @@ CASES: list[tuple[list[str], list[str]]] = [
     (["sim", "--link-dbm", "-20"], ["--link-dbm"]),
     (["sim", "--fidelity", "atoms"], ["--fidelity"]),
     (["sim", "--out", "{file}"], ["--out"]),
+    # world
+    (["world", "--out", "{tmp}"], ["--lcm"]),
+    (["world", "--lcm", "memq://"], ["--out"]),
+    (["world", "--lcm", "memq://", "--out", "{tmp}", "--bots", "1"], ["--bots", "2..32"]),
+    (["world", "--lcm", "udpm://nowhere:x", "--out", "{tmp}"], ["--lcm udpm://nowhere:x"]),
+    (["world", "--lcm", "memq://", "--out", "{file}"], ["--out", "cannot create"]),
+    (["world", "--lcm", "memq://", "--out", "{tmp}", "--scene", "nowhere"], ["'nowhere'"]),
+    (["world", "--lcm", "memq://", "--out", "{tmp}", "--duration-s", "0"], ["--duration-s"]),
+    (["world", "--lcm", "memq://", "--out", "{tmp}", "--unplug", "02"], ["--unplug", "NAME@"]),
+    (["world", "--lcm", "memq://", "--out", "{tmp}", "--unplug", "02@1:0"], ["--unplug"]),
+    (["world", "--lcm", "memq://", "--out", "{tmp}", "--unplug", "09@1:1"], ["--unplug", "'09'"]),
+    (
+        ["world", "--lcm", "memq://", "--out", "{tmp}", "--mission", "leapfrog", "--bots", "2"],
+        ["leapfrog", "3"],
+    ),
+    (["world", "--lcm", "memq://", "--out", "{tmp}", "--link-dbm", "-20"], ["--link-dbm"]),
     (["ascent", "--trials", "0"], ["--trials"]),
     (["ascent", "--distance", "0.1"], ["--distance", "0.2..10 m"]),
     (["ascent", "--distance", "11"], ["--distance"]),
@@ -203,6 +219,7 @@ _COMMANDS = {
     "ascent",
     "sweep",
     "sim",
+    "world",
 }
 
 
