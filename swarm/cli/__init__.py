@@ -43,6 +43,7 @@ COMMAND_MODULES: tuple[str, ...] = (
     "swarm.cli.sim",
     "swarm.cli.run",
     "swarm.cli.up",
+    "swarm.cli.world",
 )
 
 _DESCRIPTION = """\
