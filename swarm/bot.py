@@ -4,10 +4,12 @@ A bot is, bottom up:
 
 - its **RSSI sampler** (:class:`~swarm.actors.sampler.RssiSampler`);
 - its **radio**, a :class:`~swarm.actors.radio_link.RadioLink` chosen by the scheme of
-  ``radio_url`` (:data:`RADIO_SCHEMES`): ``serial://`` for an XBee on a serial port (a real
-  one, or an emulated one on a pty), ``emulated://NAME`` for an emulated XBee of the
-  simulated world, ``frames://NAME`` for that robot's radio in a world at ``frames``
-  fidelity (:mod:`swarm.sim.frame_radio`), ``net://`` for the in-memory message network;
+  ``radio_url`` (:data:`RADIO_SCHEMES`): an XBee on any port of
+  :data:`swarm.actors.serial_link.PORT_SCHEMES` (``serial://`` for a serial port, a real
+  one or an emulated one on a pty, ``loop://`` and ``spy://`` from pyserial,
+  ``emulated://NAME`` for an emulated XBee of the simulated world), ``frames://NAME``
+  for that robot's radio in a world at ``frames`` fidelity (:mod:`swarm.sim.frame_radio`),
+  ``net://`` for the in-memory message network;
   it feeds the sampler;
 - its **protocol actor** over the radio;
 - its **beacon controller**, which hears the protocol's events;
@@ -58,7 +60,7 @@ from swarm.actors.radio import RadioActor
 from swarm.actors.radio_config import RadioConfig
 from swarm.actors.radio_link import RadioLink, RssiSink
 from swarm.actors.sampler import RssiSampler
-from swarm.actors.serial_link import Resolver, port_opener
+from swarm.actors.serial_link import PORT_SCHEMES, Resolver, port_opener
 from swarm.behaviour.algorithms import Algorithm
 from swarm.behaviour.io import Behaviour
 from swarm.errors import ConfigError, LinkError, UsageError
@@ -236,8 +238,7 @@ def _frame_radio(spec: BotSpec, site: Site, sampler: RssiSink) -> tuple[Actor[An
 
 
 RADIO_SCHEMES: dict[str, RadioBuilder] = {
-    "serial": _xbee_radio,
-    "emulated": _xbee_radio,
+    **{scheme: _xbee_radio for scheme in PORT_SCHEMES},
     "frames": _frame_radio,
     "net": _net_radio,
 }

@@ -3,8 +3,11 @@
 Everything above this interface (the XBee frame codec, the radio actor, the
 protocol) is the same on hardware and in simulation. Below it there is either a
 real serial port (pyserial-asyncio: ``serial:///dev/ttyUSB0?baud=57600&api=1``,
-a pty made by the emulator is opened the same way), or an in-memory pipe to an
-emulated module inside the simulated world (``emulated://NAME``).
+a pty made by the emulator is opened the same way), an in-memory pipe to an
+emulated module inside the simulated world (``emulated://NAME``), or one of pyserial's
+own URL handlers (``loop://``, ``spy://PORT?file=LOG``). Which schemes exist, which keys
+each takes and how each opens is one registry,
+:data:`swarm.actors.serial_link.PORT_SCHEMES`.
 
 A :class:`ByteStream` guarantees:
 
@@ -17,25 +20,42 @@ A :class:`ByteStream` guarantees:
   are on the air).
 
 URL grammar: ``scheme://path?key=value&...`` with ``baud`` (default 57600) and
-``api`` (1 or 2, default 1), each at most once. :func:`parse_port_url` checks it and
-raises :class:`swarm.errors.ConfigError` with a clear message for anything else,
-including any other key (usually a typo).
+``api`` (1 or 2, default 1), each at most once, plus the keys the scheme itself takes
+(``spy://``: pyserial's ``file``, ``color``, ``raw``, ``all``), kept in
+:attr:`PortSpec.options` for its opener. :func:`parse_port_url` checks it and raises
+:class:`swarm.errors.ConfigError` with a clear message for anything else: an unknown
+scheme (the message lists the known ones), a path where the scheme takes none
+(``loop://``) or none where it needs one, or any other key (usually a typo).
 """
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Protocol, runtime_checkable
 from urllib.parse import parse_qsl, urlsplit
 
 from swarm.errors import ConfigError
 
-__all__ = ["SCHEMES", "URL_KEYS", "ByteStream", "PortSpec", "parse_port_url"]
+__all__ = ["URL_KEYS", "ByteStream", "PortSpec", "SchemeGrammar", "parse_port_url"]
 
-SCHEMES = ("serial", "emulated")
 _BAUD_RATES = (1200, 2400, 4800, 9600, 19200, 38400, 57600, 115200)
 URL_KEYS = ("baud", "api")
-"""The query keys a port URL may carry."""
+"""The query keys every port URL may carry."""
+
+
+class SchemeGrammar(Protocol):
+    """What :func:`parse_port_url` needs to know of a scheme."""
+
+    @property
+    def keys(self) -> tuple[str, ...]:
+        """Query keys of its own, beyond :data:`URL_KEYS`, passed to its opener."""
+        ...
+
+    @property
+    def takes_path(self) -> bool:
+        """True if its URLs name a device (``serial://PATH``), False if they name none."""
+        ...
 
 
 @runtime_checkable
@@ -62,6 +82,8 @@ class PortSpec:
     path: str
     baud: int = 57600
     api_mode: int = 1
+    options: tuple[tuple[str, str], ...] = ()
+    """The scheme's own query keys and values, in URL order."""
 
     @property
     def escaped(self) -> bool:
@@ -69,41 +91,53 @@ class PortSpec:
         return self.api_mode == 2
 
     def __str__(self) -> str:
-        return f"{self.scheme}://{self.path}?baud={self.baud}&api={self.api_mode}"
+        extra = "".join(f"&{key}={value}" for key, value in self.options)
+        return f"{self.scheme}://{self.path}?baud={self.baud}&api={self.api_mode}{extra}"
 
 
-def parse_port_url(url: str) -> PortSpec:
-    """Parse ``serial:///dev/ttyUSB0?baud=57600&api=1`` or ``emulated://bot1``.
+def parse_port_url(url: str, schemes: Mapping[str, SchemeGrammar] | None = None) -> PortSpec:
+    """Parse ``serial:///dev/ttyUSB0?baud=57600&api=1``, ``emulated://bot1``, ``loop://``...
 
     A bare device path (``/dev/ttyUSB0``) is accepted as ``serial://`` for convenience.
+    ``schemes`` defaults to the radio's registry,
+    :data:`swarm.actors.serial_link.PORT_SCHEMES`.
     """
+    if schemes is None:
+        # serial_link builds on this module, so its registry is looked up on first use.
+        from swarm.actors.serial_link import PORT_SCHEMES
+
+        schemes = PORT_SCHEMES
     if url.startswith("/"):
         url = "serial://" + url
     parts = urlsplit(url)
-    if parts.scheme not in SCHEMES:
+    grammar = schemes.get(parts.scheme)
+    if grammar is None:
         raise ConfigError(
             f"port URL {url!r}: unknown scheme {parts.scheme!r}; use one of "
-            + ", ".join(f"{s}://" for s in SCHEMES)
+            + ", ".join(f"{s}://" for s in schemes)
         )
     path = parts.netloc + parts.path
-    if not path:
+    if grammar.takes_path and not path:
         raise ConfigError(f"port URL {url!r} names no device")
-    options = _options(url, parts.query)
+    if path and not grammar.takes_path:
+        raise ConfigError(f"port URL {url!r}: {parts.scheme}:// names no device, got {path!r}")
+    options = _options(url, parts.query, grammar.keys)
     baud = _int_option(url, options, "baud", 57600)
     if baud not in _BAUD_RATES:
         raise ConfigError(f"port URL {url!r}: baud must be one of {_BAUD_RATES}, got {baud}")
     api = _int_option(url, options, "api", 1)
     if api not in (1, 2):
         raise ConfigError(f"port URL {url!r}: api must be 1 or 2 (XBee API mode), got {api}")
-    return PortSpec(parts.scheme, path, baud, api)
+    return PortSpec(parts.scheme, path, baud, api, tuple(options.items()))
 
 
-def _options(url: str, query: str) -> dict[str, str]:
+def _options(url: str, query: str, own_keys: tuple[str, ...]) -> dict[str, str]:
+    known = (*URL_KEYS, *own_keys)
     options: dict[str, str] = {}
     for key, value in parse_qsl(query, keep_blank_values=True):
-        if key not in URL_KEYS:
+        if key not in known:
             raise ConfigError(
-                f"port URL {url!r}: unknown key {key!r}; the keys are {', '.join(URL_KEYS)}"
+                f"port URL {url!r}: unknown key {key!r}; the keys are {', '.join(known)}"
             )
         if key in options:
             raise ConfigError(f"port URL {url!r}: {key} is given twice")

@@ -1,11 +1,18 @@
 """Open a port URL as a :class:`~swarm.transport.ByteStream`.
 
-``serial://PATH?baud=B&api=N`` (or a bare ``/dev/...`` path) opens a serial device, or an
-emulator's pty, with pyserial-asyncio, exclusively (``flock``), at ``baud`` 8N1.
-``emulated://NAME`` is resolved by a *resolver* the caller passes in (the simulator
-knows its modules; there is no global registry): a callable taking the parsed
-:class:`~swarm.transport.PortSpec` and returning a ``ByteStream`` or an awaitable of
-one.
+:data:`PORT_SCHEMES` is the one registry of radio port schemes, each a small opener:
+
+- ``serial://PATH?baud=B&api=N`` (or a bare ``/dev/...`` path) opens a serial device, or an
+  emulator's pty, with pyserial-asyncio, exclusively (``flock``), at ``baud`` 8N1.
+- ``emulated://NAME`` is resolved by a *resolver* the caller passes in (the simulator
+  knows its modules; there is no registry of modules): a callable taking the parsed
+  :class:`~swarm.transport.PortSpec` and returning a ``ByteStream`` or an awaitable of one.
+- ``loop://`` is pyserial's loop-back handler (``serial.serial_for_url``): every byte
+  written comes back to the reader, in order. A radio on it hears its own frames, so its
+  first AT command is never answered: a wiring check for everything above the port.
+- ``spy://PATH?file=LOG`` is pyserial's spy handler around the serial device ``PATH``
+  (pyserial-asyncio, as ``serial://``): the traffic both ways is written to ``LOG`` as a
+  hex dump (to stderr without ``file``; pyserial's ``raw``, ``color`` and ``all`` keys work).
 
 Guaranteed:
 
@@ -13,7 +20,8 @@ Guaranteed:
   chained: a missing device ("no such device"), permission denied, a port already in
   use, a device that is not a serial port, and, once open, a port that vanishes
   (unplugged, the pty's other side closed: the next ``read``/``write`` raises). A bad
-  URL, or ``emulated://`` without a resolver, is a :class:`~swarm.errors.ConfigError`.
+  URL (an unknown scheme: the message lists :data:`PORT_SCHEMES`), or ``emulated://``
+  without a resolver, is a :class:`~swarm.errors.ConfigError`.
 - :class:`SerialStream` keeps the ``ByteStream`` contract: ``read`` returns at least one
   byte or raises ``LinkError``; after ``close`` both raise ``LinkError``.
 - Opening is done fresh on every call, so a radio can reconnect by calling
@@ -25,7 +33,9 @@ loop's clock, so it works in virtual time too.
 Not guaranteed: ``write`` returning means the bytes are in the OS buffer, not on the
 wire; a pty has no baud rate (the radio's token bucket paces writes instead); a
 read cancelled while waiting loses nothing, but bytes read by pyserial after
-``close`` are discarded.
+``close`` are discarded. ``loop://`` holds at most 4096 unread bytes (pyserial's queue): a
+write beyond that is a ``LinkError``, not a wait. pyserial keeps a ``spy://`` log file open
+until the port object is collected.
 """
 
 from __future__ import annotations
@@ -36,6 +46,7 @@ import inspect
 from collections.abc import Awaitable, Callable
 from dataclasses import dataclass
 from typing import Any
+from urllib.parse import urlencode
 
 import serial
 import serial_asyncio
@@ -44,7 +55,10 @@ from swarm.errors import ConfigError, LinkError, UsageError
 from swarm.transport import ByteStream, PortSpec, parse_port_url
 
 __all__ = [
+    "PORT_SCHEMES",
+    "LoopStream",
     "PortOpener",
+    "PortScheme",
     "Resolver",
     "SerialStream",
     "TokenBucket",
@@ -159,18 +173,16 @@ class PortOpener:
 
     @property
     def name(self) -> str:
-        return self.spec.path if self.spec.scheme == "serial" else f"emulated://{self.spec.path}"
+        return _port_name(self.spec)
 
     async def open(self) -> ByteStream:
-        if self.spec.scheme == "emulated":
-            return await _open_emulated(self.spec, self.resolver)
-        return await _open_serial(self.spec)
+        return await _scheme(self.spec).open(self.spec, self.resolver)
 
 
 def port_opener(url: str | PortSpec, resolver: Resolver | None = None) -> PortOpener:
     """Parse ``url`` now (:class:`ConfigError` at once for a bad one) and open it later."""
-    spec = url if isinstance(url, PortSpec) else parse_port_url(url)
-    if spec.scheme == "emulated" and resolver is None:
+    spec = url if isinstance(url, PortSpec) else parse_port_url(url, PORT_SCHEMES)
+    if _scheme(spec).needs_resolver and resolver is None:
         raise ConfigError(
             f"{spec}: emulated ports exist only inside a simulator, which passes a resolver; "
             "from the command line, use the pty path that 'python -m swarm radio emulate' prints"
@@ -178,9 +190,65 @@ def port_opener(url: str | PortSpec, resolver: Resolver | None = None) -> PortOp
     return PortOpener(spec, resolver)
 
 
+def _scheme(spec: PortSpec) -> PortScheme:
+    scheme = PORT_SCHEMES.get(spec.scheme)
+    if scheme is None:
+        known = ", ".join(f"{s}://" for s in PORT_SCHEMES)
+        raise ConfigError(f"port {spec}: unknown scheme {spec.scheme!r}; use one of {known}")
+    return scheme
+
+
+def _port_name(spec: PortSpec) -> str:
+    return spec.path if spec.scheme == "serial" else f"{spec.scheme}://{spec.path}"
+
+
 async def open_port(url: str | PortSpec, resolver: Resolver | None = None) -> ByteStream:
     """Open ``url`` once: ``port_opener(url, resolver).open()``."""
     return await port_opener(url, resolver).open()
+
+
+class LoopStream:
+    """pyserial's ``loop://`` port as a :class:`~swarm.transport.ByteStream`.
+
+    The port is its own only writer, so a write wakes the reader directly: no polling.
+    """
+
+    def __init__(self, port: Any) -> None:
+        self._port = port
+        self._ready = asyncio.Event()
+        self._closed = False
+
+    @property
+    def name(self) -> str:
+        return "loop://"
+
+    def __repr__(self) -> str:
+        return f"<LoopStream {'closed' if self._closed else 'open'}>"
+
+    async def read(self) -> bytes:
+        while True:
+            if self._closed:
+                raise LinkError("port loop://: closed")
+            waiting = int(self._port.in_waiting)
+            if waiting:
+                data: bytes = self._port.read(waiting)
+                return data
+            self._ready.clear()
+            await self._ready.wait()
+
+    async def write(self, data: bytes) -> None:
+        if self._closed:
+            raise LinkError("port loop://: closed")
+        if self._port.in_waiting + len(data) > self._port.buffer_size:
+            raise LinkError(f"port loop://: {self._port.buffer_size} bytes unread, buffer full")
+        self._port.write(data)
+        self._ready.set()
+
+    async def close(self) -> None:
+        if not self._closed:
+            self._closed = True
+            self._port.close()
+            self._ready.set()
 
 
 async def _open_emulated(spec: PortSpec, resolver: Resolver | None) -> ByteStream:
@@ -196,15 +264,57 @@ async def _open_emulated(spec: PortSpec, resolver: Resolver | None) -> ByteStrea
     return stream
 
 
-async def _open_serial(spec: PortSpec) -> ByteStream:
+async def _open_serial(spec: PortSpec, resolver: Resolver | None = None) -> ByteStream:
+    return await _open_pyserial_asyncio(spec.path, spec)
+
+
+async def _open_spy(spec: PortSpec, resolver: Resolver | None = None) -> ByteStream:
+    query = urlencode(spec.options)
+    return await _open_pyserial_asyncio(f"spy://{spec.path}?{query}", spec)
+
+
+async def _open_pyserial_asyncio(url: str, spec: PortSpec) -> ByteStream:
     loop = asyncio.get_running_loop()
+    name = _port_name(spec)
     try:
         reader, writer = await serial_asyncio.open_serial_connection(
-            loop=loop, url=spec.path, baudrate=spec.baud, exclusive=True
+            loop=loop, url=url, baudrate=spec.baud, exclusive=True
         )
     except (OSError, ValueError) as exc:
-        raise LinkError(f"cannot open serial port {spec.path}: {_reason(exc)}") from exc
-    return SerialStream(spec.path, reader, writer)
+        raise LinkError(f"cannot open serial port {name}: {_reason(exc)}") from exc
+    return SerialStream(name, reader, writer)
+
+
+async def _open_loop(spec: PortSpec, resolver: Resolver | None = None) -> ByteStream:
+    try:
+        port = serial.serial_for_url("loop://", baudrate=spec.baud, timeout=0)
+    except (OSError, ValueError) as exc:
+        raise LinkError(f"cannot open loop://: {exc}") from exc
+    return LoopStream(port)
+
+
+Opener = Callable[[PortSpec, Resolver | None], Awaitable[ByteStream]]
+"""Opens a parsed port URL, afresh, as a byte stream."""
+
+
+@dataclass(frozen=True, slots=True)
+class PortScheme:
+    """One radio port scheme: how it opens, and its URL grammar."""
+
+    open: Opener
+    keys: tuple[str, ...] = ()
+    """Query keys of its own (beyond ``baud`` and ``api``), in :attr:`PortSpec.options`."""
+    takes_path: bool = True
+    needs_resolver: bool = False
+
+
+PORT_SCHEMES: dict[str, PortScheme] = {
+    "serial": PortScheme(_open_serial),
+    "emulated": PortScheme(_open_emulated, needs_resolver=True),
+    "loop": PortScheme(_open_loop, takes_path=False),
+    "spy": PortScheme(_open_spy, keys=("file", "color", "raw", "all")),
+}
+"""Radio port URL schemes, each with its opener; see the module docstring."""
 
 
 def _reason(exc: BaseException) -> str:
