@@ -183,6 +183,7 @@ def _register_builtin() -> None:
     )
     _register_behaviours()
     _register_chain()
+    _register_guard()
 
 
 def _register_behaviours() -> None:
@@ -241,5 +242,19 @@ def _register_chain() -> None:
             CHAIN_STATES,
             [row.config() for row in CHAIN_TRANSITIONS],
             ChainRole.WAITING,
+        )
+    )
+
+
+def _register_guard() -> None:
+    from swarm.motion.guard import GUARD_TRANSITIONS, GuardState
+
+    register(
+        MachineSpec(
+            "motor_guard",
+            "The motor guard: a robot driving on without commands is stopped",
+            GuardState,
+            [row.config() for row in GUARD_TRANSITIONS],
+            GuardState.STILL,
         )
     )
