@@ -1,0 +1,198 @@
+"""The motor guard's shell: LCM and asyncio around :class:`swarm.motion.guard.MotorGuardCore`.
+
+:class:`MotorGuard` subscribes ``<bot>/base_cmd`` (``fearing.base_cmd``) on an LCM instance
+served from the asyncio loop through its file descriptor, tells the core every command it
+hears, asks it at the core's deadline, and publishes a stop ``fearing.base_cmd`` (its own
+header ``seq``, ``time`` the wall clock) when the core says so, reporting each stop to
+``report`` (the CLI prints one line). :func:`spawn_guard` starts
+``python -m swarm motor-guard`` as a process of its own session, for ``run``.
+
+Guaranteed:
+
+- Times are the loop's clock (monotonic); a stop follows ``quiet_s`` of quiet after a moving
+  command, never sooner (the core's guarantee), and is published once.
+- With ``parent``, :meth:`MotorGuard.run` returns once that process has ended *and* the
+  robot is still (its last command a stop, or the guard's own stop published). The parent
+  is watched through a pidfd, so a zombie counts as ended and nothing polls.
+- A ``base_cmd`` that does not decode is ignored (counted in :attr:`MotorGuard.bad_messages`).
+- A URL LCM cannot open is a :class:`~swarm.errors.ConfigError` naming it; a failed publish
+  is a :class:`~swarm.errors.LinkError`.
+
+Not guaranteed: that the stop reaches the robot (one UDP datagram, no acknowledgement), nor
+a stop time tighter than ``quiet_s`` plus the loop's latency (bench/motor_guard.py measures it).
+"""
+
+from __future__ import annotations
+
+import asyncio
+import os
+import subprocess
+import sys
+import time
+from collections.abc import Callable
+from typing import Any
+
+import lcm
+
+from swarm.errors import ConfigError, LinkError
+from swarm.lcmtypes import new_message
+from swarm.lcmtypes.fearing import base_cmd, header
+from swarm.motion.guard import DEFAULT_QUIET_S, MotorGuardCore, StopNeeded
+from swarm.motors import STOP
+
+__all__ = ["MotorGuard", "open_lcm", "spawn_guard"]
+
+
+def open_lcm(url: str) -> lcm.LCM:
+    """An LCM instance on ``url``, or a :class:`ConfigError` naming it."""
+    try:
+        return lcm.LCM(url)
+    except (OSError, RuntimeError) as exc:
+        raise ConfigError(f"--lcm {url}: LCM cannot open it ({exc})") from exc
+
+
+class MotorGuard:
+    """Guards robot ``bot``'s motors on ``lc``; see the module docstring."""
+
+    def __init__(
+        self,
+        lc: lcm.LCM,
+        bot: str,
+        *,
+        quiet_s: float = DEFAULT_QUIET_S,
+        report: Callable[[StopNeeded], None] | None = None,
+        ready: Callable[[], None] | None = None,
+        url: str = "lcm",
+    ) -> None:
+        self._lc = lc
+        self._bot = bot
+        self._url = url
+        self._core = MotorGuardCore(quiet_s)
+        self._report = report
+        self._ready = ready
+        self._seq = 0
+        self._heard = asyncio.Event()
+        self._loop: asyncio.AbstractEventLoop | None = None
+        self.stops: list[StopNeeded] = []
+        """Every stop published, in order."""
+        self.bad_messages = 0
+        self._subscription = lc.subscribe(self.channel, self._on_command)
+
+    @property
+    def channel(self) -> str:
+        return f"{self._bot}/base_cmd"
+
+    @property
+    def core(self) -> MotorGuardCore:
+        return self._core
+
+    async def run(self, parent: int | None = None) -> None:
+        """Guard until cancelled, or, with ``parent``, until it is gone and the robot still."""
+        loop = asyncio.get_running_loop()
+        self._loop = loop
+        gone = _ended(parent, loop) if parent is not None else None
+        loop.add_reader(self._lc.fileno(), self._handle_pending)
+        if self._ready is not None:
+            self._ready()
+        try:
+            while not (gone is not None and gone.is_set() and self._core.still):
+                await self._wait(loop, gone)
+                self._poll(loop.time())
+        finally:
+            loop.remove_reader(self._lc.fileno())
+            self._lc.unsubscribe(self._subscription)
+
+    async def _wait(self, loop: asyncio.AbstractEventLoop, gone: asyncio.Event | None) -> None:
+        deadline = self._core.next_deadline()
+        timeout = None if deadline is None else max(0.0, deadline - loop.time())
+        self._heard.clear()
+        waits = [asyncio.ensure_future(self._heard.wait())]
+        if gone is not None and not gone.is_set():
+            waits.append(asyncio.ensure_future(gone.wait()))
+        try:
+            await asyncio.wait(waits, timeout=timeout, return_when=asyncio.FIRST_COMPLETED)
+        finally:
+            for waiter in waits:
+                waiter.cancel()
+
+    def _poll(self, now: float) -> None:
+        stop = self._core.poll(now)
+        if stop is None:
+            return
+        self._publish_stop()
+        self.stops.append(stop)
+        if self._report is not None:
+            self._report(stop)
+
+    def _handle_pending(self) -> None:
+        while self._lc.handle_timeout(0) > 0:
+            pass
+
+    def _on_command(self, channel: str, data: bytes) -> None:
+        decoder: Any = base_cmd
+        try:
+            msg = decoder.decode(data)
+        except ValueError:
+            self.bad_messages += 1
+            return
+        now = self._loop.time() if self._loop is not None else time.monotonic()
+        self._core.command(float(msg.left_cmd), float(msg.right_cmd), now)
+        self._heard.set()
+
+    def _publish_stop(self) -> None:
+        wire = STOP.on_the_wire()
+        msg: Any = new_message(base_cmd)
+        msg.header = new_message(header)
+        msg.header.seq = self._seq
+        msg.header.time = time.time()
+        msg.left_cmd, msg.right_cmd = wire.left, wire.right
+        try:
+            self._lc.publish(self.channel, msg.encode())
+        except OSError as exc:
+            raise LinkError(f"{self._url}: cannot publish {self.channel}: {exc}") from exc
+        self._seq = (self._seq + 1) % 2**31
+
+
+def _ended(pid: int, loop: asyncio.AbstractEventLoop) -> asyncio.Event:
+    """An event set once process ``pid`` has ended (at once if there is no such process)."""
+    gone = asyncio.Event()
+    try:
+        fd = os.pidfd_open(pid)
+    except ProcessLookupError:
+        gone.set()
+        return gone
+
+    def ended() -> None:
+        loop.remove_reader(fd)
+        os.close(fd)
+        gone.set()
+
+    loop.add_reader(fd, ended)
+    return gone
+
+
+def spawn_guard(
+    bot: str, lcm_url: str, *, quiet_s: float = DEFAULT_QUIET_S, stdout: int | None = None
+) -> subprocess.Popen[bytes]:
+    """Start ``python -m swarm motor-guard`` for ``bot`` on ``lcm_url``, watching this process.
+
+    It runs in a session of its own, so a signal to this process's group (a SIGKILL of the
+    bot) does not reach it; it exits by itself once this process is gone and the robot still.
+    The caller terminates it (SIGTERM: exit 0) on a clean exit. Its output goes to
+    ``stdout`` (default: this process's).
+    """
+    command = [
+        sys.executable,
+        "-m",
+        "swarm",
+        "motor-guard",
+        "--bot",
+        bot,
+        "--lcm",
+        lcm_url,
+        "--quiet-s",
+        repr(quiet_s),
+        "--parent",
+        str(os.getpid()),
+    ]
+    return subprocess.Popen(command, start_new_session=True, stdout=stdout)

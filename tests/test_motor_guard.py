@@ -1,0 +1,177 @@
+"""The motor guard's shell over real LCM: in process on ``memq://`` (one instance: memq does
+not cross instances), and the ``motor-guard`` command over ``udpm://`` in a network namespace
+(tests/helpers/motor_guard_driver.py). No timing is asserted beyond "the stop came, and not
+before quiet_s of quiet"."""
+
+from __future__ import annotations
+
+import asyncio
+import json
+import sys
+from typing import Any
+
+import lcm
+import pytest
+
+from swarm.cli import main
+from swarm.lcmtypes import new_message
+from swarm.lcmtypes.fearing import base_cmd, header
+from swarm.motor_guard import MotorGuard
+from tests.helpers.netns import needs_namespace, run_in_namespace
+
+QUIET_S = 0.05
+WAIT_S = 10.0
+
+
+class Sender:
+    """The bot's side: publishes commands on ``01/base_cmd`` and hears every one there."""
+
+    def __init__(self, lc: lcm.LCM) -> None:
+        self.lc = lc
+        self.heard: list[tuple[float, float, float]] = []  # (loop time, left, right)
+        self.stop_heard = asyncio.Event()
+        self.seq = 0
+        lc.subscribe("01/base_cmd", self._on)
+
+    def send(self, left: float, right: float) -> float:
+        msg: Any = new_message(base_cmd)
+        msg.header = new_message(header)
+        msg.header.seq = self.seq
+        msg.left_cmd, msg.right_cmd = left, right
+        self.seq += 1
+        self.lc.publish("01/base_cmd", msg.encode())
+        return asyncio.get_running_loop().time()
+
+    def _on(self, channel: str, data: bytes) -> None:
+        msg = base_cmd.decode(data)
+        self.heard.append((asyncio.get_running_loop().time(), msg.left_cmd, msg.right_cmd))
+        if msg.left_cmd == msg.right_cmd == 0.0:
+            self.stop_heard.set()
+
+
+async def _settle() -> None:
+    for _ in range(5):
+        await asyncio.sleep(0)
+
+
+@pytest.mark.asyncio
+async def test_quiet_commands_get_one_stop_not_before_quiet_s() -> None:
+    lc = lcm.LCM("memq://")
+    sender = Sender(lc)
+    guard = MotorGuard(lc, "01", quiet_s=QUIET_S)
+    task = asyncio.ensure_future(guard.run())
+    await _settle()
+    for _ in range(3):
+        last_s = sender.send(0.25, 0.25)
+        await asyncio.sleep(QUIET_S / 5)
+    await asyncio.wait_for(sender.stop_heard.wait(), WAIT_S)
+    stop_s = sender.heard[-1][0]
+    assert stop_s - last_s >= QUIET_S
+    assert [(left, right) for _, left, right in sender.heard] == [(0.25, 0.25)] * 3 + [(0.0, 0.0)]
+    assert len(guard.stops) == 1
+    assert guard.stops[0].quiet_s >= QUIET_S
+    assert guard.stops[0].last.left == pytest.approx(0.25)
+    assert guard.core.still
+    assert guard.core.next_deadline() is None
+    task.cancel()
+    with pytest.raises(asyncio.CancelledError):
+        await task
+
+
+@pytest.mark.asyncio
+async def test_a_sender_that_ends_with_a_stop_gets_no_extra_stop() -> None:
+    lc = lcm.LCM("memq://")
+    sender = Sender(lc)
+    guard = MotorGuard(lc, "01", quiet_s=QUIET_S)
+    task = asyncio.ensure_future(guard.run())
+    await _settle()
+    sender.send(0.25, -0.25)
+    sender.send(0.0, 0.0)
+    await asyncio.wait_for(sender.stop_heard.wait(), WAIT_S)
+    await _settle()
+    assert guard.core.still
+    assert guard.core.next_deadline() is None  # it can never ask now
+    await asyncio.sleep(4 * QUIET_S)
+    assert guard.stops == []
+    assert len(sender.heard) == 2
+    task.cancel()
+    with pytest.raises(asyncio.CancelledError):
+        await task
+
+
+@pytest.mark.asyncio
+async def test_with_a_parent_it_stops_the_robot_then_returns_once_the_parent_is_gone() -> None:
+    parent = await asyncio.create_subprocess_exec(
+        sys.executable, "-c", "import time; time.sleep(60)"
+    )
+    lc = lcm.LCM("memq://")
+    sender = Sender(lc)
+    guard = MotorGuard(lc, "01", quiet_s=QUIET_S)
+    task = asyncio.ensure_future(guard.run(parent=parent.pid))
+    await _settle()
+    sender.send(0.5, 0.5)
+    parent.kill()
+    await parent.wait()
+    await asyncio.wait_for(task, WAIT_S)  # returns by itself
+    assert len(guard.stops) == 1
+    lc.handle_timeout(1000)  # the guard served this instance; its stop is still queued
+    assert sender.heard[-1][1:] == (0.0, 0.0)
+
+
+@pytest.mark.asyncio
+async def test_a_parent_already_gone_and_a_still_robot_return_at_once() -> None:
+    parent = await asyncio.create_subprocess_exec(sys.executable, "-c", "pass")
+    await parent.wait()
+    guard = MotorGuard(lcm.LCM("memq://"), "01", quiet_s=QUIET_S)
+    await asyncio.wait_for(guard.run(parent=parent.pid), WAIT_S)
+    assert guard.stops == []
+
+
+@pytest.mark.asyncio
+async def test_a_message_that_does_not_decode_is_counted_and_ignored() -> None:
+    lc = lcm.LCM("memq://")
+    guard = MotorGuard(lc, "01", quiet_s=QUIET_S)
+    task = asyncio.ensure_future(guard.run())
+    await _settle()
+    lc.publish("01/base_cmd", b"not a base_cmd")
+    for _ in range(100):
+        if guard.bad_messages:
+            break
+        await asyncio.sleep(0.01)
+    assert guard.bad_messages == 1
+    assert guard.core.still
+    task.cancel()
+    with pytest.raises(asyncio.CancelledError):
+        await task
+
+
+def test_a_url_lcm_cannot_open_is_one_line_naming_it(capsys: pytest.CaptureFixture[str]) -> None:
+    assert main(["motor-guard", "--bot", "01", "--lcm", "nosuch://x"]) == 2
+    err = capsys.readouterr().err
+    assert "swarm motor-guard: error: --lcm nosuch://x: LCM cannot open it" in err
+    assert "Traceback" not in err
+
+
+def test_bad_options_name_themselves(capsys: pytest.CaptureFixture[str]) -> None:
+    assert main(["motor-guard", "--bot", "01", "--lcm", "memq://", "--quiet-s", "0"]) == 2
+    assert "--quiet-s" in capsys.readouterr().err
+
+
+@needs_namespace
+@pytest.mark.netns
+@pytest.mark.parametrize("scenario", ["quiet", "ends_with_stop", "parent"])
+def test_the_motor_guard_command_over_udpm(scenario: str) -> None:
+    done = run_in_namespace("tests.helpers.motor_guard_driver", scenario, timeout_s=60.0)
+    assert done.returncode == 0, done.stderr
+    result = json.loads(done.stdout.splitlines()[-1])
+    # quiet: the guard outlived the driver and held its stderr; run_in_namespace returned,
+    # so it ended by itself once its parent was gone.
+    assert result["guard_rc"] == (None if scenario == "quiet" else 0)
+    assert result["guard_lines"][0].startswith("motor-guard 01: watching 01/base_cmd on udpm://")
+    if scenario == "ends_with_stop":
+        assert result["stops"] == 0
+        assert len(result["guard_lines"]) == 1
+    else:
+        assert result["stops"] == 1
+        assert result["stop_after_s"] >= result["quiet_s"]
+        assert "published a stop after" in result["guard_lines"][1]
