@@ -44,6 +44,7 @@ COMMAND_MODULES: tuple[str, ...] = (
     "swarm.cli.run",
     "swarm.cli.up",
     "swarm.cli.world",
+    "swarm.cli.motor_guard",
 )
 
 _DESCRIPTION = """\
