@@ -143,7 +143,10 @@ class Taps(Protocol):
 
     def reading(self, bot: str, obs: RssiObservation) -> None: ...
 
-    def motor_command(self, bot: str, command: MotorCommand) -> None: ...
+    def motor_command(
+        self, bot: str, command: MotorCommand, stamp: tuple[int, float] | None = None
+    ) -> None:
+        """``stamp``: the ``(seq, time)`` the port put on the wire with it, if it has one."""
 
 
 class _TappedSink:
@@ -165,11 +168,15 @@ class _TappedPort:
 
     async def set_pwm(self, left: float, right: float) -> None:
         await self._port.set_pwm(left, right)
-        self._taps.motor_command(self._bot, MotorCommand(left, right))
+        self._taps.motor_command(self._bot, MotorCommand(left, right), self._stamp())
 
     async def stop(self) -> None:
         await self._port.stop()
-        self._taps.motor_command(self._bot, STOP)
+        self._taps.motor_command(self._bot, STOP, self._stamp())
+
+    def _stamp(self) -> tuple[int, float] | None:
+        stamp: tuple[int, float] | None = getattr(self._port, "last_stamp", None)
+        return stamp
 
     @property
     def last_command(self) -> MotorCommand | None:

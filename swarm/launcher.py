@@ -192,8 +192,14 @@ async def _until_end(
 
 
 async def _stop_all(procs: list[_Proc], grace_s: float) -> None:
-    running = [p.proc for p in procs if p.proc.returncode is None]
-    for proc in reversed(running):
+    """The bots first (they stop their motors through the world), then the world."""
+    await _stop([p.proc for p in procs if p.name != "world"], grace_s)
+    await _stop([p.proc for p in procs if p.name == "world"], grace_s)
+
+
+async def _stop(procs: list[asyncio.subprocess.Process], grace_s: float) -> None:
+    running = [p for p in procs if p.returncode is None]
+    for proc in running:
         with contextlib.suppress(ProcessLookupError):
             proc.send_signal(signal.SIGTERM)
     if not running:

@@ -50,6 +50,7 @@ class LcmMotorPort:
         self._clock = clock
         self._seq = 0
         self._last: MotorCommand | None = None
+        self._stamp: tuple[int, float] | None = None
         self._closed = False
         self._voltage: float | None = None
         self._loop: asyncio.AbstractEventLoop | None = None
@@ -85,6 +86,12 @@ class LcmMotorPort:
     @property
     def closed(self) -> bool:
         return self._closed
+
+    @property
+    def last_stamp(self) -> tuple[int, float] | None:
+        """``(header.seq, header.time)`` of the last command published (a log that
+        records it can be matched with the robot's own log of what it heard)."""
+        return self._stamp
 
     async def set_pwm(self, left: float, right: float) -> None:
         if self._closed:
@@ -128,6 +135,7 @@ class LcmMotorPort:
             self._lc.publish(self.channel, data)
         except OSError as exc:
             raise LinkError(f"{self._url}: cannot publish {self.channel}: {exc}") from exc
+        self._stamp = (self._seq, msg.header.time)
         self._seq = (self._seq + 1) % 2**31
         self._last = wire
 

@@ -7,7 +7,8 @@ sender's bot address), ``<bot>/base_cmd`` (``fearing.base_cmd``), ``<bot>/state`
 (``swarm_msgs.state_change``). An event's timestamp is the wall clock in microseconds, as
 ``lcm-logger`` writes it, so logs of several bots and of ``world`` merge on one clock;
 ``header.seq`` counts each channel's events from 0 and ``header.time`` is the wall clock
-in seconds.
+in seconds, except on ``<bot>/base_cmd`` over LCM, which keeps the header the motor port
+sent (so a command in this log and in the world's is known for one).
 
 The file is LCM's event-log format (read by ``lcm.EventLog``, ``lcm-logplayer``), written
 here rather than through ``lcm.EventLog`` so that every event reaches the kernel as it is
@@ -73,11 +74,15 @@ class LiveLog:
         frame.rssi, frame.addr = round(obs.rssi_dbm), obs.sender
         self._write(f"{bot}/xbee", frame)
 
-    def motor_command(self, bot: str, command: MotorCommand) -> None:
+    def motor_command(
+        self, bot: str, command: MotorCommand, stamp: tuple[int, float] | None = None
+    ) -> None:
+        """One command sent; ``stamp`` is the header the port sent it with, kept so that
+        ``replay`` knows it for the one the world heard."""
         cmd = new_message(base_cmd)
         wire = command.on_the_wire()
         cmd.left_cmd, cmd.right_cmd = wire.left, wire.right
-        self._write(f"{bot}/base_cmd", cmd)
+        self._write(f"{bot}/base_cmd", cmd, stamp)
 
     def state(self, bot: str, machine: str, source: str, dest: str, trigger: str) -> None:
         """One state change of one of the bot's machines."""
@@ -91,14 +96,14 @@ class LiveLog:
         if file is not None:
             file.close()
 
-    def _write(self, channel: str, message: Any) -> None:
+    def _write(self, channel: str, message: Any, stamp: tuple[int, float] | None = None) -> None:
         if self._file is None:
             return
         now_s = self._clock()
         seq = self._seq.get(channel, 0)
         self._seq[channel] = seq + 1
         message.header = new_message(header)
-        message.header.seq, message.header.time = seq, now_s
+        message.header.seq, message.header.time = stamp or (seq, now_s)
         data: bytes = message.encode()
         name = channel.encode()
         record = _EVENT_HEADER.pack(_SYNC, self._events, round(now_s * 1e6), len(name), len(data))

@@ -88,3 +88,12 @@ def test_a_failed_write_stops_the_log_and_says_so_once(tmp_path: Path) -> None:
     assert len(said) == 1
     assert "logging stopped" in said[0]
     assert log.events == 0
+
+
+def test_a_command_keeps_the_header_its_port_sent_it_with(tmp_path: Path) -> None:
+    log = LiveLog(tmp_path / "bot.lcmlog", clock=lambda: 50.0)
+    log.motor_command("02", MotorCommand(0.1, 0.1), (17, 42.5))
+    log.motor_command("02", MotorCommand(0.0, 0.0))
+    log.close()
+    headers = [base_cmd.decode(e.data).header for e in _events(tmp_path / "bot.lcmlog")]
+    assert [(h.seq, h.time) for h in headers] == [(17, 42.5), (1, 50.0)]

@@ -209,7 +209,9 @@ class _Recorder:
         t = obs.time_s - self.origin_s
         self.record.readings.append(Reading(t, bot, obs.sender, float(obs.rssi_dbm)))
 
-    def motor_command(self, bot: str, command: MotorCommand) -> None:
+    def motor_command(
+        self, bot: str, command: MotorCommand, stamp: tuple[int, float] | None = None
+    ) -> None:
         t = asyncio.get_running_loop().time() - self.origin_s
         self.record.motor_commands.append(MotorCommandSent(t, bot, command.left, command.right))
 

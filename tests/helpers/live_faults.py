@@ -5,12 +5,13 @@ Each scenario drives a live swarm (:class:`tests.helpers.live_swarm.LiveSwarm`),
 prints one JSON line of what it saw; every process's lines go to ``OUT/transcript.json``.
 The test judges; this module only measures.
 
-- ``chain``: 3 bots, ``explore`` at -55 dBm. Bot 01 (the anchor) is frozen (SIGSTOP) as
-  soon as 02 has delivered its first order, in the middle of that command cycle, then
-  killed (SIGKILL) and started again. The world unplugs 02's radio for 2 s at 15 s.
-  Runs until 03 reports the mission complete.
-- ``guard``: 2 bots. 02 is killed (SIGKILL) while it drives; the world's log says when
-  its robot's commands stopped.
+- ``chain``: 3 bots, ``explore`` at -55 dBm, no fault, until 03 reports the mission complete.
+- ``kill``: the same swarm. Bot 01 (the anchor) is frozen (SIGSTOP) as soon as 02 has
+  delivered its first order, in the middle of that command cycle, then killed (SIGKILL)
+  and started again; the world unplugs 02's radio for 2 s at 25 s. Runs until the mission
+  has gone on to its next walker (03 has an order).
+- ``guard``: 2 bots. 02 is killed (SIGKILL) 0.2 s into a drive of its ascent; the world's
+  log says when its robot's commands stopped, and the bot's own log which commands it sent.
 - ``silent``: 2 bots. 01 is frozen (SIGSTOP) once 02 has its order; 02's commands to it
   fail and 02 goes on to the end of its mission.
 """
@@ -58,7 +59,30 @@ async def chain(out: Path) -> dict[str, Any]:
     swarm = LiveSwarm(out)
     result: dict[str, Any] = {}
     try:
-        await swarm.start_world(3, "--link-dbm", "-55", "--unplug", "02@15:2")
+        await swarm.start_world(3, "--link-dbm", "-55")
+        for address in (2, 3):
+            await swarm.start_bot(address)
+            await swarm.wait_line(f"{address:02d}", r" running$", 30)
+        await swarm.start_bot(1)
+        t_started, _ = await swarm.wait_line("01", r" running$", 30)
+        t_done, _ = await swarm.wait_line("03", r"event=mission_complete", CHAIN_LIMIT_S)
+        result["mission_s"] = t_done - t_started
+        result["duplicates"] = _duplicates(swarm, ["01", "02", "03"])
+        result["notes"] = {
+            name: [line.split(" ", 2)[2] for _, line in swarm.procs[name].lines if " note " in line]
+            for name in ("01", "02", "03")
+        }
+    finally:
+        result["exit_codes"] = await swarm.stop_all()
+        _save(swarm, out)
+    return result
+
+
+async def kill(out: Path) -> dict[str, Any]:
+    swarm = LiveSwarm(out)
+    result: dict[str, Any] = {}
+    try:
+        await swarm.start_world(3, "--link-dbm", "-55", "--unplug", "02@25:2")
         for address in (2, 3):
             await swarm.start_bot(address)
             await swarm.wait_line(f"{address:02d}", r" running$", 30)
@@ -71,24 +95,28 @@ async def chain(out: Path) -> dict[str, Any]:
         )
         swarm.signal("01", signal.SIGKILL)
         await swarm.procs["01"].proc.wait()
-        started = time.time()
         await swarm.start_bot(1)
         _, epoch = await swarm.wait_line("01", r"starting bot 1 epoch=(\d+)", 30)
         result["restarted_epoch"] = int(epoch.group(1))
-        t_done, _ = await swarm.wait_line("03", r"event=mission_complete", CHAIN_LIMIT_S)
-        result["mission_s"] = t_done - started
-        result["duplicates"] = _duplicates(swarm, ["01", "02", "03"])
-        result["orders_to_02"] = [
-            d for d in _deliveries([line for _, line in swarm.procs["02"].lines])
-            if d[0] == "ASCEND_START"
-        ]  # fmt: skip
+        t_up, _ = await swarm.wait_line("02", r"link up again after", 90)
+        await swarm.wait_line("03", r"delivered ASCEND_START from \d+ epoch=\d+ ", 120)
         lines_02 = [line for _, line in swarm.procs["02"].lines]
-        result["reconnects"] = [
+        result["reconnects_s"] = [
             float(m.group(1))
             for line in lines_02
             if (m := re.search(r"link up again after ([\d.]+) s", line))
         ]
-        result["ignored_02"] = [line for line in lines_02 if "event=ignored" in line]
+        result["02_after_reconnect"] = [
+            line.split(" ", 2)[2] for t, line in swarm.procs["02"].lines
+            if t > t_up and " state chain " in line
+        ]  # fmt: skip
+        result["duplicates"] = _duplicates(swarm, ["01", "02", "03"])
+        result["orders_to_02"] = [
+            d for d in _deliveries(lines_02) if d[0] == "ASCEND_START"
+        ]  # fmt: skip
+        result["ignored_02"] = [
+            line.split(" ", 2)[2] for line in lines_02 if "event=ignored" in line
+        ]
     finally:
         result["exit_codes"] = await swarm.stop_all()
         _save(swarm, out)
@@ -104,9 +132,9 @@ async def guard(out: Path) -> dict[str, Any]:
         _, pid = await swarm.wait_line("02", r"motor guard pid=(\d+)", 30)
         await swarm.wait_line("02", r" running$", 30)
         await swarm.start_bot(1)
-        moving = r"state ours_ascent \w+ -> (SPINNING|DRIVING)"
-        t_moving, _ = await swarm.wait_line("02", moving, 60)
-        await asyncio.sleep(max(0.0, t_moving + 0.5 - time.time()))
+        driving = r"state ours_ascent \w+ -> DRIVING"
+        t_driving, _ = await swarm.wait_line("02", driving, 90)
+        await asyncio.sleep(max(0.0, t_driving + 0.2 - time.time()))
         result["killed_at"] = swarm.signal("02", signal.SIGKILL)
         await swarm.procs["02"].proc.wait()
         await asyncio.sleep(2.0)
@@ -115,6 +143,8 @@ async def guard(out: Path) -> dict[str, Any]:
         result["exit_codes"] = await swarm.stop_all()
         _save(swarm, out)
     result["commands_02"] = _commands(out / "world" / "world.lcmlog", "02/base_cmd")
+    result["bot_commands_02"] = _commands(out / "02-0.lcmlog", "02/base_cmd")
+    result["guard_lines"] = [line for _, line in swarm.procs["02"].lines if "motor-guard" in line]
     return result
 
 
@@ -147,15 +177,19 @@ def _alive(pid: int) -> bool:
     return True
 
 
-def _commands(path: Path, channel: str) -> list[tuple[float, float, float]]:
-    """(wall time s, left, right) of every command the world heard on ``channel``."""
+def _commands(path: Path, channel: str) -> list[list[float]]:
+    """[log time s, left, right, header.time, header.seq] of every command logged on
+    ``channel`` in ``path`` (the header is what its sender put on the wire)."""
     log = lcm.EventLog(str(path), "r")
     try:
         found = []
         for event in log:
             if event.channel == channel:
-                msg = base_cmd.decode(event.data)
-                found.append((event.timestamp / 1e6, float(msg.left_cmd), float(msg.right_cmd)))
+                m = base_cmd.decode(event.data)
+                found.append(
+                    [event.timestamp / 1e6, float(m.left_cmd), float(m.right_cmd),
+                     float(m.header.time), float(m.header.seq)]
+                )  # fmt: skip
         return found
     finally:
         log.close()
@@ -165,7 +199,7 @@ def _save(swarm: LiveSwarm, out: Path) -> None:
     (out / "transcript.json").write_text(json.dumps(swarm.transcript(), indent=1))
 
 
-SCENARIOS = {"chain": chain, "guard": guard, "silent": silent}
+SCENARIOS = {"chain": chain, "kill": kill, "guard": guard, "silent": silent}
 
 
 def main() -> None:

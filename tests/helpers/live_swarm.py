@@ -91,17 +91,21 @@ class LiveSwarm:
         return time.time()
 
     async def stop_all(self, grace_s: float = 15.0) -> dict[str, int | None]:
-        running = [p for p in self.procs.values() if p.proc.returncode is None]
-        for p in running:
-            with contextlib.suppress(ProcessLookupError):
-                p.proc.send_signal(signal.SIGCONT)
-                p.proc.send_signal(signal.SIGTERM)
-        for p in running:
-            try:
-                await asyncio.wait_for(p.proc.wait(), grace_s)
-            except TimeoutError:
-                p.proc.kill()
-                await p.proc.wait()
+        """SIGTERM the bots, then the world (bots stop their motors through it)."""
+        bots = [p for name, p in self.procs.items() if name != "world"]
+        world = [p for name, p in self.procs.items() if name == "world"]
+        for group in (bots, world):
+            running = [p for p in group if p.proc.returncode is None]
+            for p in running:
+                with contextlib.suppress(ProcessLookupError):
+                    p.proc.send_signal(signal.SIGCONT)
+                    p.proc.send_signal(signal.SIGTERM)
+            for p in running:
+                try:
+                    await asyncio.wait_for(p.proc.wait(), grace_s)
+                except TimeoutError:
+                    p.proc.kill()
+                    await p.proc.wait()
         for p in [*self.procs.values(), *self.ended]:
             if p.pump is not None:
                 await p.pump

@@ -1,0 +1,124 @@
+"""Faults across processes: a live swarm of ``world`` and ``run`` processes, over real
+ptys and LCM ``udpm`` multicast inside network namespaces the test creates.
+
+The four scenarios of :mod:`tests.helpers.live_faults` run at once, each in a namespace
+of its own (so their multicast cannot cross), once per session; each test judges one. They
+run in real time, mostly waiting, so together they take about as long as the longest
+(the whole chain, 2 to 3 minutes).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from collections.abc import Iterator
+from concurrent.futures import ThreadPoolExecutor
+from pathlib import Path
+from typing import Any
+
+import pytest
+
+from tests.helpers.netns import needs_namespace, run_in_namespace
+
+pytestmark = [needs_namespace, pytest.mark.slow, pytest.mark.xdist_group("live_faults")]
+
+SCENARIOS = ("chain", "kill", "guard", "silent")
+CHAIN_LIMIT_S = 180.0
+STOP_LIMIT_S = 0.5
+
+
+@pytest.fixture(scope="module")
+def outcomes(tmp_path_factory: pytest.TempPathFactory) -> Iterator[dict[str, Any]]:
+    root = tmp_path_factory.mktemp("live_faults")
+
+    def run(name: str) -> tuple[str, Any]:
+        done = run_in_namespace("tests.helpers.live_faults", name, str(root / name), timeout_s=360)
+        if done.returncode != 0:
+            return name, {"error": done.stderr[-4000:], "out": root / name}
+        result = json.loads(done.stdout.strip().splitlines()[-1])
+        result["out"] = root / name
+        return name, result
+
+    with ThreadPoolExecutor(len(SCENARIOS)) as pool:
+        yield dict(pool.map(run, SCENARIOS))
+
+
+def _outcome(outcomes: dict[str, Any], name: str) -> dict[str, Any]:
+    result: dict[str, Any] = outcomes[name]
+    assert "error" not in result, f"{name} scenario failed:\n{result.get('error')}"
+    return result
+
+
+def test_a_three_bot_explore_completes_across_processes_within_three_minutes(
+    outcomes: dict[str, Any],
+) -> None:
+    result = _outcome(outcomes, "chain")
+    assert result["mission_s"] <= CHAIN_LIMIT_S
+    assert result["duplicates"] == {"01": [], "02": [], "03": []}
+    assert result["exit_codes"] == {"world": 0, "02": 0, "03": 0, "01": 0}
+    assert any("event=ascent" in n and "outcome=arrived" in n for n in result["notes"]["03"])
+
+
+def test_a_bot_killed_mid_cycle_comes_back_with_a_higher_epoch_and_nothing_is_delivered_twice(
+    outcomes: dict[str, Any],
+) -> None:
+    result = _outcome(outcomes, "kill")
+    assert result["restarted_epoch"] == 2
+    assert result["duplicates"] == {"01": [], "02": [], "03": []}
+    epochs = sorted(epoch for _, src, epoch, _ in result["orders_to_02"] if src == 1)
+    assert epochs == [1, 2]
+    assert any("reason=a duplicate" in line for line in result["ignored_02"])
+
+
+def test_an_unplugged_radio_reconnects_and_its_bot_carries_on(outcomes: dict[str, Any]) -> None:
+    result = _outcome(outcomes, "kill")
+    assert len(result["reconnects_s"]) == 1
+    assert 2.0 <= result["reconnects_s"][0] < 10.0
+    assert result["02_after_reconnect"], "02 changed no chain state after its radio came back"
+    assert result["exit_codes"] == {"world": 0, "02": 0, "03": 0, "01": 0}
+
+
+def test_a_silent_peer_makes_commands_fail_by_their_budget_and_the_walker_goes_on(
+    outcomes: dict[str, Any],
+) -> None:
+    result = _outcome(outcomes, "silent")
+    failed = result["failed"]
+    assert failed
+    assert all("no ACK from 1 after 20 attempts" in line for line in failed)
+    notes = result["notes"]
+    assert "note event=ascent machine=chain outcome=failed target=1" in notes
+    assert notes[-1] == "note event=mission_complete machine=chain"
+    assert result["exit_codes"]["02"] == 0
+
+
+def test_a_robot_whose_bot_is_killed_while_driving_stops_within_half_a_second(
+    outcomes: dict[str, Any],
+) -> None:
+    result = _outcome(outcomes, "guard")
+    killed = result["killed_at"]
+    sent = result["bot_commands_02"]
+    assert sent
+    assert abs(sent[-1][1]) + abs(sent[-1][2]) > 0, "the bot was not driving when killed"
+    mine = {(c[3], c[4]) for c in sent}
+    heard = result["commands_02"]
+    assert (sent[-1][3], sent[-1][4]) in {(c[3], c[4]) for c in heard}
+    after = [c for c in heard if (c[3], c[4]) not in mine]
+    assert after, "nothing but the bot commanded the robot, and it was driving when killed"
+    stop_at, left, right = after[0][:3]
+    assert (left, right) == (0.0, 0.0)
+    assert stop_at - killed <= STOP_LIMIT_S
+    assert len(after) == 1
+    assert any("published a stop" in line for line in result["guard_lines"])
+    assert not result["guard_alive_after_2s"]
+
+
+def test_the_world_s_ground_truth_shows_the_killed_bot_s_robot_standing(
+    outcomes: dict[str, Any],
+) -> None:
+    result = _outcome(outcomes, "guard")
+    rows = (Path(result["out"]) / "world" / "truth.csv").read_text().splitlines()
+    mine = [r.split(",") for r in rows[1:] if r.split(",")[1] == "02"]
+    last = mine[-10:]
+    assert all(float(r[5]) == 0.0 and float(r[6]) == 0.0 for r in last)
+    xs, ys = [float(r[2]) for r in last], [float(r[3]) for r in last]
+    assert math.dist((xs[0], ys[0]), (xs[-1], ys[-1])) < 1e-6
