@@ -41,6 +41,7 @@ COMMAND_MODULES: tuple[str, ...] = (
     "swarm.cli.ascent",
     "swarm.cli.sweep",
     "swarm.cli.sim",
+    "swarm.cli.replay",
 )
 
 _DESCRIPTION = """\

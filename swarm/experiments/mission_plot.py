@@ -25,7 +25,7 @@ than a trace period colours any of the path.
 from __future__ import annotations
 
 import enum
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING
 
@@ -34,7 +34,7 @@ import numpy as np
 from swarm.arrays import FloatArray
 from swarm.errors import ConfigError
 from swarm.experiments.coverage import DEFAULT_LINK_DBM, link_series_dbm
-from swarm.experiments.mission_record import MissionRecord, StateChange
+from swarm.experiments.mission_record import MissionRecord, Reading, StateChange
 from swarm.sim.scene import Circle, Rectangle
 
 if TYPE_CHECKING:
@@ -47,10 +47,14 @@ __all__ = [
     "PHASE_COLOURS",
     "Phase",
     "final_links",
+    "mark_state_changes",
     "phase_of",
     "phases_at",
+    "phases_of",
     "plot_rssi",
+    "plot_rssi_panels",
     "plot_trajectories",
+    "save_figure",
 ]
 
 MAX_POINTS = 40_000
@@ -96,7 +100,14 @@ def phases_at(
     record: MissionRecord, bot: str, times_s: FloatArray, machine: str = CHAIN_MACHINE
 ) -> list[Phase]:
     """The phase of ``bot`` at each of ``times_s`` (see the module docstring)."""
-    changes = [s for s in record.states if s.bot == bot and s.machine == machine]
+    return phases_of(record.states, bot, times_s, machine)
+
+
+def phases_of(
+    states: Sequence[StateChange], bot: str, times_s: FloatArray, machine: str = CHAIN_MACHINE
+) -> list[Phase]:
+    """:func:`phases_at` over any time-ordered list of state changes."""
+    changes = [s for s in states if s.bot == bot and s.machine == machine]
     if not changes:
         return [Phase.UNKNOWN] * len(times_s)
     phases = [phase_of(changes[0].source), *(phase_of(s.dest) for s in changes)]
@@ -149,7 +160,7 @@ def plot_trajectories(
         f"{len(record.names)} bots, {record.end_s:.0f} s of sim time; "
         f"final up links ≥ {link_dbm:g} dBm (static field)"
     )
-    return _save(fig, path)
+    return save_figure(fig, path)
 
 
 def _world(
@@ -262,34 +273,60 @@ def _legend(fig: Figure, record: MissionRecord) -> None:
 
 def plot_rssi(record: MissionRecord, path: Path) -> Path:
     """Write ``rssi.png`` (or any format matplotlib knows by suffix) to ``path``."""
+    return plot_rssi_panels(
+        path,
+        names=record.names,
+        readings=record.readings,
+        states=record.states,
+        senders=dict(zip(record.addresses, record.names, strict=True)),
+        end_s=record.end_s,
+        anchor=record.anchor,
+    )
+
+
+def plot_rssi_panels(
+    path: Path,
+    *,
+    names: Sequence[str],
+    readings: Sequence[Reading],
+    states: Sequence[StateChange],
+    senders: Mapping[int, str],
+    end_s: float,
+    anchor: str = "",
+    clock: str = "sim time",
+) -> Path:
+    """:func:`plot_rssi` from its parts: one panel per name in ``names``, a colour per
+    sender address (``senders`` names them, in its order; others are shown in hex)."""
     from matplotlib.figure import Figure
 
-    n = len(record.names)
+    n = len(names)
     fig = Figure(figsize=(14.0, 1.2 + 2.3 * n), layout="constrained")
     axes = fig.subplots(n, 1, sharex=True, sharey=True, squeeze=False)[:, 0]
-    minutes = record.end_s > 600.0
+    minutes = end_s > 600.0
     scale = 60.0 if minutes else 1.0
-    for ax, name in zip(axes, record.names, strict=True):
-        _readings(ax, record, name, scale)
-        changes = [s for s in record.states if s.bot == name and s.machine == CHAIN_MACHINE]
-        _changes(ax, changes, scale)
+    for ax, name in zip(axes, names, strict=True):
+        heard = [r for r in readings if r.bot == name]
+        title = f"{name}{' (anchor)' if name == anchor else ''}"
+        _readings(ax, heard, title, senders, scale)
+        changes = [s for s in states if s.bot == name and s.machine == CHAIN_MACHINE]
+        mark_state_changes(ax, changes, scale)
         ax.set_ylabel("RSSI (dBm)")
         ax.grid(alpha=0.3)
-    axes[-1].set_xlabel(f"sim time ({'min' if minutes else 's'})")
-    axes[-1].set_xlim(0.0, max(record.end_s, 1.0) / scale)
+    axes[-1].set_xlabel(f"{clock} ({'min' if minutes else 's'})")
+    axes[-1].set_xlim(0.0, max(end_s, 1.0) / scale)
     fig.suptitle("What each bot heard, by sender; vertical lines: its chain's state changes")
-    return _save(fig, path)
+    return save_figure(fig, path)
 
 
-def _readings(ax: Axes, record: MissionRecord, name: str, scale: float) -> None:
-    heard = [r for r in record.readings if r.bot == name]
+def _readings(
+    ax: Axes, heard: Sequence[Reading], title: str, senders: Mapping[int, str], scale: float
+) -> None:
     step = max(1, -(-len(heard) // MAX_POINTS))
     kept = heard[::step]
     note = f", 1 in {step} of {len(heard)} readings" if step > 1 else f", {len(heard)} readings"
-    ax.set_title(
-        f"{name}{' (anchor)' if name == record.anchor else ''}{note}", fontsize=9, loc="left"
-    )
-    for k, address in enumerate(record.addresses):
+    ax.set_title(f"{title}{note}", fontsize=9, loc="left")
+    order = list(senders) + sorted({r.sender for r in kept} - set(senders))
+    for k, address in enumerate(order):
         mine = [r for r in kept if r.sender == address]
         if mine:
             ax.scatter(
@@ -297,7 +334,7 @@ def _readings(ax: Axes, record: MissionRecord, name: str, scale: float) -> None:
                 [r.rssi_dbm for r in mine],
                 s=2.0,
                 color=f"C{k % 10}",
-                label=f"from {record.names[k]}",
+                label=f"from {senders.get(address, f'0x{address:04X}')}",
                 rasterized=True,
                 linewidths=0,
             )
@@ -305,7 +342,8 @@ def _readings(ax: Axes, record: MissionRecord, name: str, scale: float) -> None:
         ax.legend(loc="upper left", bbox_to_anchor=(1.0, 1.0), fontsize=7, markerscale=4)
 
 
-def _changes(ax: Axes, changes: Sequence[StateChange], scale: float) -> None:
+def mark_state_changes(ax: Axes, changes: Sequence[StateChange], scale: float) -> None:
+    """Vertical lines at ``changes``, coloured by the phase entered (named if few)."""
     for change in changes:
         colour = PHASE_COLOURS[phase_of(change.dest)]
         ax.axvline(change.time_s / scale, color=colour, lw=0.8, alpha=0.8)
@@ -322,7 +360,8 @@ def _changes(ax: Axes, changes: Sequence[StateChange], scale: float) -> None:
             )
 
 
-def _save(fig: Figure, path: Path) -> Path:
+def save_figure(fig: Figure, path: Path) -> Path:
+    """Save ``fig`` at the pictures' resolution; a write failure is a ConfigError."""
     try:
         fig.savefig(path, dpi=95)
     except OSError as exc:
