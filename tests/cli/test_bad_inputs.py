@@ -145,6 +145,14 @@ CASES: list[tuple[list[str], list[str]]] = [
     (["sweep"], ["SWEEP"]),
     (["sweep", "{tmp}/missing.toml"], ["missing.toml", "cannot read sweep file"]),
     (["sweep", "{file}", "--jobs", "0"], ["--jobs"]),
+    # replay
+    (["replay"], ["LOG"]),
+    (["replay", "{tmp}/missing.lcmlog"], ["{tmp}/missing.lcmlog", "does not exist"]),
+    (["replay", "{file}"], ["{file}", "not an LCM event log"]),
+    (["replay", "{tmp}"], ["{tmp}", "folder"]),
+    (["replay", ""], ["LOG", "empty"]),
+    (["replay", "{file}", "--out", "{file}"], ["--out"]),
+    (["replay", "{file}", "--config", "{tmp}/none.toml"], ["none.toml"]),
     # no command, unknown command
     ([], ["<command>"]),
     (["fly"], ["'fly'"]),
@@ -203,6 +211,7 @@ _COMMANDS = {
     "ascent",
     "sweep",
     "sim",
+    "replay",
 }
 
 
