@@ -191,8 +191,16 @@ def _duties(ax: Axes, commands: Sequence[MotorCommandSent], end_s: float, scale:
     right = np.array([c.right for c in commands])
     moving = (left != 0.0) | (right != 0.0)
     _shade(ax, times, moving)
-    ax.stairs(left, times, color="tab:blue", lw=1.0, label="left", baseline=None)
-    ax.stairs(right, times, color="tab:red", lw=1.0, ls="--", label="right", baseline=None)
+    changed = np.r_[True, (np.diff(left) != 0.0) | (np.diff(right) != 0.0), True]
+    steps_t = times[changed]
+    for duty, colour, style, label in (
+        (left, "tab:blue", "-", "left"),
+        (right, "tab:red", "--", "right"),
+    ):
+        values = np.r_[duty, duty[-1]][changed]
+        ax.plot(
+            steps_t, values, drawstyle="steps-post", color=colour, lw=1.0, ls=style, label=label
+        )
     ax.legend(loc="upper left", bbox_to_anchor=(1.0, 1.0), fontsize=7)
 
 
