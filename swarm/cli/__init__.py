@@ -45,6 +45,7 @@ COMMAND_MODULES: tuple[str, ...] = (
     "swarm.cli.up",
     "swarm.cli.world",
     "swarm.cli.motor_guard",
+    "swarm.cli.replay",
 )
 
 _DESCRIPTION = """\
