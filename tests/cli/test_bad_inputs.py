@@ -131,6 +131,22 @@ CASES: list[tuple[list[str], list[str]]] = [
     (["sim", "--link-dbm", "-20"], ["--link-dbm"]),
     (["sim", "--fidelity", "atoms"], ["--fidelity"]),
     (["sim", "--out", "{file}"], ["--out"]),
+    # run
+    (["run", "--config", "{tmp}/swarm.toml"], ["--bot"]),
+    (["run", "--bot", "1"], ["--config"]),
+    (["run", "--bot", "0", "--config", "{file}"], ["--bot", "1..0xFFFD"]),
+    (["run", "--bot", "1", "--config", "{tmp}/none.toml"], ["none.toml: cannot read swarm file"]),
+    (["run", "--bot", "1", "--config", "{file}"], ["{file}", "not valid TOML"]),
+    (["run", "--bot", "1", "--config", "{file}", "--guard-quiet-s", "0"], ["--guard-quiet-s"]),
+    (["run", "--bot", "1", "--config", "{file}", "--link-dbm", "-10"], ["--link-dbm"]),
+    # up
+    (["up"], ["--out"]),
+    (["up", "--out", "{file}"], ["--out", "not a directory"]),
+    (["up", "--out", "{tmp}", "--bots", "1"], ["--bots", "2..32"]),
+    (["up", "--out", "{tmp}", "--duration-s", "0"], ["--duration-s"]),
+    # motor-guard
+    (["motor-guard", "--lcm", "memq://"], ["--bot"]),
+    (["motor-guard", "--bot", "01", "--lcm", "memq://", "--quiet-s", "-1"], ["--quiet-s"]),
     # world
     (["world", "--out", "{tmp}"], ["--lcm"]),
     (["world", "--lcm", "memq://"], ["--out"]),
@@ -229,6 +245,9 @@ _COMMANDS = {
     "sim",
     "world",
     "replay",
+    "run",
+    "up",
+    "motor-guard",
 }
 
 
