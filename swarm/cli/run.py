@@ -50,7 +50,7 @@ def register(sub: Any) -> None:
     add = parser.add_argument
     add(
         "--bot",
-        type=integer_in(1, 0xFFFD),
+        type=integer_in(1, 0xFFFD, hex_digits=4),
         required=True,
         help="this robot's address in the swarm file",
     )

@@ -134,7 +134,7 @@ CASES: list[tuple[list[str], list[str]]] = [
     # run
     (["run", "--config", "{tmp}/swarm.toml"], ["--bot"]),
     (["run", "--bot", "1"], ["--config"]),
-    (["run", "--bot", "0", "--config", "{file}"], ["--bot", "1..0xFFFD"]),
+    (["run", "--bot", "0", "--config", "{file}"], ["--bot", "0x0001..0xFFFD"]),
     (["run", "--bot", "1", "--config", "{tmp}/none.toml"], ["none.toml: cannot read swarm file"]),
     (["run", "--bot", "1", "--config", "{file}"], ["{file}", "not valid TOML"]),
     (["run", "--bot", "1", "--config", "{file}", "--guard-quiet-s", "0"], ["--guard-quiet-s"]),
