@@ -26,4 +26,6 @@ echo "== mypy --strict swarm"
 .venv/bin/mypy --strict swarm
 echo "== pytest"
 # One worker per core (pytest-xdist): the suite is CPU-bound and its tests are independent.
-HYPOTHESIS_PROFILE="${HYPOTHESIS_PROFILE:-ci}" .venv/bin/python -m pytest -q -n auto
+# loadgroup: hands out one test at a time, longest modules first, and keeps the modules
+# tests/conftest.py groups (expensive module fixtures) on one worker.
+HYPOTHESIS_PROFILE="${HYPOTHESIS_PROFILE:-ci}" .venv/bin/python -m pytest -q -n auto --dist loadgroup

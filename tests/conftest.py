@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import os
 
+import pytest
 from hypothesis import HealthCheck, settings
 
 settings.register_profile(
@@ -35,3 +36,52 @@ settings.register_profile(
     deadline=None,
 )
 settings.load_profile(os.environ.get("HYPOTHESIS_PROFILE", "default"))
+
+
+HEAVY_FIRST = (
+    "tests/protocol/test_stateful.py",
+    "tests/test_live_faults.py",
+    "tests/experiments/test_mission.py",
+    "tests/models/test_spin.py",
+    "tests/models/test_model_matches_code.py",
+    "tests/experiments/test_sweep_sim.py",
+    "tests/behaviour/test_properties.py",
+    "tests/actors/test_radio_pty.py",
+    "tests/protocol/test_teeth.py",
+    "tests/behaviour/test_missions.py",
+    "tests/sim/test_world.py",
+    "tests/protocol/test_xbee_fuzz.py",
+    "tests/behaviour/test_descent_properties.py",
+    "tests/experiments/test_cluster.py",
+    "tests/cli/test_main.py",
+    "tests/cli/test_survey_hardware.py",
+    "tests/behaviour/test_chain_properties.py",
+    "tests/actors/test_sampler.py",
+    "tests/cli/test_world.py",
+)
+"""The modules that take longest, longest first (``--durations`` of the whole suite): run
+first, so that with ``-n`` no worker is left with a long test at the end while the others
+idle. Other modules marked ``slow`` follow them, then the rest in collection order."""
+
+ONE_WORKER = (
+    "tests/experiments/test_sweep_sim.py",
+    "tests/models/test_model_matches_code.py",
+    "tests/experiments/test_cluster.py",
+    "tests/experiments/test_mission_log.py",
+)
+"""Modules whose module-scoped fixture is expensive: with ``--dist loadgroup`` each runs on
+one worker, so the fixture is built once rather than once per worker."""
+
+
+def pytest_collection_modifyitems(items: list[pytest.Item]) -> None:
+    def rank(item: pytest.Item) -> int:
+        module = item.nodeid.split("::", 1)[0]
+        if module in HEAVY_FIRST:
+            return HEAVY_FIRST.index(module)
+        return len(HEAVY_FIRST) + (item.get_closest_marker("slow") is None)
+
+    for item in items:
+        module = item.nodeid.split("::", 1)[0]
+        if module in ONE_WORKER:
+            item.add_marker(pytest.mark.xdist_group(module))
+    items.sort(key=rank)
