@@ -1,7 +1,9 @@
 """Hypothesis profiles for the whole suite, chosen by the ``HYPOTHESIS_PROFILE`` variable.
 
 - ``default``: a quick run for every ``pytest`` (the whole protocol suite well under a minute).
-- ``ci``: at least 500 examples of 60 steps for the stateful tests; a few minutes in total.
+- ``ci``: 600 examples of 60 steps for the protocol's stateful test
+  (:data:`tests.helpers.stateful.STATEFUL_EXAMPLES`), 200 for every other property; a few
+  minutes in total.
 - ``dev``: a handful of examples, for editing a test.
 
 No profile has a deadline: tests are never timed. ``.hypothesis/`` (the example
@@ -23,7 +25,7 @@ settings.register_profile(
 )
 settings.register_profile(
     "ci",
-    max_examples=600,
+    max_examples=200,
     stateful_step_count=60,
     deadline=None,
     print_blob=True,

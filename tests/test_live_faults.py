@@ -25,6 +25,7 @@ pytestmark = [needs_namespace, pytest.mark.slow, pytest.mark.xdist_group("live_f
 SCENARIOS = ("chain", "kill", "guard", "silent")
 CHAIN_LIMIT_S = 180.0
 STOP_LIMIT_S = 0.5
+UP_DURATION_S = 40.0
 
 
 @pytest.fixture(scope="module")
@@ -39,8 +40,18 @@ def outcomes(tmp_path_factory: pytest.TempPathFactory) -> Iterator[dict[str, Any
         result["out"] = root / name
         return name, result
 
-    with ThreadPoolExecutor(len(SCENARIOS)) as pool:
-        yield dict(pool.map(run, SCENARIOS))
+    def up() -> tuple[str, Any]:
+        out = root / "up"
+        done = run_in_namespace(
+            "swarm", "up", "--scene", "corridor", "--bots", "2", "--out", str(out),
+            "--link-dbm", "-50", "--duration-s", str(UP_DURATION_S), timeout_s=240,
+        )  # fmt: skip
+        return "up", {"returncode": done.returncode, "stdout": done.stdout,
+                      "stderr": done.stderr, "out": out}  # fmt: skip
+
+    with ThreadPoolExecutor(len(SCENARIOS) + 1) as pool:
+        ran = [pool.submit(run, name) for name in SCENARIOS] + [pool.submit(up)]
+        yield dict(f.result() for f in ran)
 
 
 def _outcome(outcomes: dict[str, Any], name: str) -> dict[str, Any]:
@@ -122,3 +133,39 @@ def test_the_world_s_ground_truth_shows_the_killed_bot_s_robot_standing(
     assert all(float(r[5]) == 0.0 and float(r[6]) == 0.0 for r in last)
     xs, ys = [float(r[2]) for r in last], [float(r[3]) for r in last]
     assert math.dist((xs[0], ys[0]), (xs[-1], ys[-1])) < 1e-6
+
+
+def test_up_runs_a_world_and_every_bot_and_stops_them_all(outcomes: dict[str, Any]) -> None:
+    result = outcomes["up"]
+    assert result["returncode"] == 0, result["stderr"][-3000:]
+    lines = result["stdout"].splitlines()
+    assert any(line.startswith("world | world: ready ") for line in lines)
+    for bot in ("01", "02"):
+        assert any(line.startswith(f"   {bot} | {bot} t=") for line in lines)
+        assert f"   {bot} | {bot} t=" in result["stdout"]
+    assert any("delivered ASCEND_START from 1" in line for line in lines)
+    assert "swarm up: duration reached" in result["stderr"]
+    assert "exit codes: world=0 01=0 02=0" in result["stderr"] or (
+        "exit codes: world=0 02=0 01=0" in result["stderr"]
+    )
+    out = Path(result["out"])
+    assert (out / "world" / "truth.csv").stat().st_size > 0
+    assert sorted(p.name for p in out.glob("*.lcmlog")) == ["01.lcmlog", "02.lcmlog"]
+    assert (out / "state" / "01" / "epoch").read_text() == "1\n"
+
+
+def test_replay_draws_the_logs_of_up(outcomes: dict[str, Any], tmp_path: Path) -> None:
+    from swarm.cli import main
+
+    out = Path(outcomes["up"]["out"])
+    logs = [str(out / "world" / "world.lcmlog"), *map(str, sorted(out.glob("*.lcmlog")))]
+    assert main(["replay", *logs, "--out", str(tmp_path / "replay"), "--json"]) == 0
+    for name in ("trajectories.png", "rssi.png", "timeline.png"):
+        assert (tmp_path / "replay" / name).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    summary = json.loads((tmp_path / "replay" / "replay.json").read_text())
+    assert summary["bots"] == ["01", "02"]
+    assert summary["clock"] == "wall"
+    assert summary["undecodable"] == summary["corrupt"] == 0
+    for channel in ("01/pose", "02/state", "02/xbee", "02/base_cmd", "02/carrier_state"):
+        assert summary["channels"][channel] > 0, channel
+    assert summary["duplicates"] > 0, "the bots' commands were not matched with the world's"

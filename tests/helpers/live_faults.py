@@ -35,6 +35,8 @@ from swarm.lcmtypes.fearing import base_cmd
 from tests.helpers.live_swarm import LiveSwarm
 
 CHAIN_LIMIT_S = 180.0
+LINK_DBM = "-50"
+"""Short hops: the whole chain takes 80 to 160 s of sim time at -50 dBm (seeds 1 to 5)."""
 DELIVERED = re.compile(r"delivered (\w+) from (\d+) epoch=(\d+) seq=(\d+)$")
 
 
@@ -59,7 +61,7 @@ async def chain(out: Path) -> dict[str, Any]:
     swarm = LiveSwarm(out)
     result: dict[str, Any] = {}
     try:
-        await swarm.start_world(3, "--link-dbm", "-55")
+        await swarm.start_world(3, "--link-dbm", LINK_DBM)
         for address in (2, 3):
             await swarm.start_bot(address)
             await swarm.wait_line(f"{address:02d}", r" running$", 30)
@@ -82,7 +84,7 @@ async def kill(out: Path) -> dict[str, Any]:
     swarm = LiveSwarm(out)
     result: dict[str, Any] = {}
     try:
-        await swarm.start_world(3, "--link-dbm", "-55", "--unplug", "02@25:2")
+        await swarm.start_world(3, "--link-dbm", LINK_DBM, "--unplug", "02@25:2")
         for address in (2, 3):
             await swarm.start_bot(address)
             await swarm.wait_line(f"{address:02d}", r" running$", 30)

@@ -23,6 +23,7 @@ fresh circle must all complete (no deadlock).
 
 from __future__ import annotations
 
+import os
 from typing import ClassVar
 
 import pytest
@@ -81,6 +82,10 @@ _COUNT_LABELS = {
     "yields": "yield",
     "stale_acks": "stale ACK ignored",
 }
+
+STATEFUL_EXAMPLES = {"ci": 600, "dev": 10}.get(os.environ.get("HYPOTHESIS_PROFILE", ""), 100)
+"""Examples of the protocol's stateful test: 600 under the ``ci`` profile (whose other
+properties get 200), the profile's own otherwise."""
 
 
 class SwarmMachine(RuleBasedStateMachine):

@@ -5,6 +5,9 @@ The state machine, its rules, invariants and teardown are :mod:`tests.helpers.st
 
 from __future__ import annotations
 
-from tests.helpers.stateful import SwarmMachine
+from hypothesis import settings
+
+from tests.helpers.stateful import STATEFUL_EXAMPLES, SwarmMachine
 
 TestSwarm = SwarmMachine.TestCase
+TestSwarm.settings = settings(max_examples=STATEFUL_EXAMPLES)
