@@ -29,8 +29,8 @@ from typing import Any
 import lcm
 
 from swarm.errors import LinkError, UsageError
-from swarm.lcmtypes import new_message
-from swarm.lcmtypes.fearing import base_cmd, carrier_state, header
+from swarm.lcm_io import encode_duties, handle_pending
+from swarm.lcmtypes.fearing import carrier_state
 from swarm.motors import STOP, MotorCommand
 
 __all__ = ["LcmMotorPort"]
@@ -119,23 +119,16 @@ class LcmMotorPort:
 
     def handle_pending(self) -> None:
         """Take every message LCM has ready, without waiting."""
-        while self._lc.handle_timeout(0) > 0:
-            pass
+        handle_pending(self._lc)
 
     def _send(self, command: MotorCommand) -> None:
         wire = command.on_the_wire()
-        msg: Any = new_message(base_cmd)
-        msg.header = new_message(header)
-        msg.header.seq = self._seq
-        msg.header.time = self._clock()
-        msg.left_cmd = wire.left
-        msg.right_cmd = wire.right
-        data: bytes = msg.encode()
+        now_s = self._clock()
         try:
-            self._lc.publish(self.channel, data)
+            self._lc.publish(self.channel, encode_duties(command, self._seq, now_s))
         except OSError as exc:
             raise LinkError(f"{self._url}: cannot publish {self.channel}: {exc}") from exc
-        self._stamp = (self._seq, msg.header.time)
+        self._stamp = (self._seq, now_s)
         self._seq = (self._seq + 1) % 2**31
         self._last = wire
 

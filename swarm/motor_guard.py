@@ -30,13 +30,11 @@ import subprocess
 import sys
 import time
 from collections.abc import Callable
-from typing import Any
 
 import lcm
 
 from swarm.errors import ConfigError, LinkError
-from swarm.lcmtypes import new_message
-from swarm.lcmtypes.fearing import base_cmd, header
+from swarm.lcm_io import decode_duties, encode_duties, handle_pending
 from swarm.motion.guard import DEFAULT_QUIET_S, MotorGuardCore, StopNeeded
 from swarm.motors import STOP
 
@@ -125,29 +123,20 @@ class MotorGuard:
             self._report(stop)
 
     def _handle_pending(self) -> None:
-        while self._lc.handle_timeout(0) > 0:
-            pass
+        handle_pending(self._lc)
 
     def _on_command(self, channel: str, data: bytes) -> None:
-        decoder: Any = base_cmd
-        try:
-            msg = decoder.decode(data)
-        except ValueError:
+        duties = decode_duties(data)
+        if duties is None:
             self.bad_messages += 1
             return
         now = self._loop.time() if self._loop is not None else time.monotonic()
-        self._core.command(float(msg.left_cmd), float(msg.right_cmd), now)
+        self._core.command(*duties, now)
         self._heard.set()
 
     def _publish_stop(self) -> None:
-        wire = STOP.on_the_wire()
-        msg: Any = new_message(base_cmd)
-        msg.header = new_message(header)
-        msg.header.seq = self._seq
-        msg.header.time = time.time()
-        msg.left_cmd, msg.right_cmd = wire.left, wire.right
         try:
-            self._lc.publish(self.channel, msg.encode())
+            self._lc.publish(self.channel, encode_duties(STOP, self._seq, time.time()))
         except OSError as exc:
             raise LinkError(f"{self._url}: cannot publish {self.channel}: {exc}") from exc
         self._seq = (self._seq + 1) % 2**31

@@ -120,7 +120,7 @@ def test_a_robot_whose_bot_is_killed_while_driving_stops_within_half_a_second(
     assert stop_at - killed <= STOP_LIMIT_S
     assert len(after) == 1
     assert any("published a stop" in line for line in result["guard_lines"])
-    assert not result["guard_alive_after_2s"]
+    assert not result["guard_alive_after_kill"]
 
 
 def test_the_world_s_ground_truth_shows_the_killed_bot_s_robot_standing(

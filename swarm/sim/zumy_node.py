@@ -36,11 +36,12 @@ from typing import Any
 import lcm
 
 from swarm.errors import LinkError
+from swarm.lcm_io import decode_duties, handle_pending
 from swarm.lcmtypes import new_message
-from swarm.lcmtypes.fearing import base_cmd, carrier_state, header
+from swarm.lcmtypes.fearing import carrier_state, header
 from swarm.sim.world import World
 
-__all__ = ["REPORT_PERIOD_S", "Tap", "ZumyNode", "handle_pending", "serve_nodes"]
+__all__ = ["REPORT_PERIOD_S", "Tap", "ZumyNode", "serve_nodes"]
 
 REPORT_PERIOD_S = 0.5
 """``carrier_state`` every 0.5 s: the node's 2 Hz."""
@@ -111,13 +112,11 @@ class ZumyNode:
             self._tap(channel, data)
 
     def _on_command(self, channel: str, data: bytes) -> None:
-        decoder: Any = base_cmd
-        try:
-            msg = decoder.decode(data)
-        except ValueError:
+        duties = decode_duties(data)
+        if duties is None:
             self.bad_messages += 1
             return
-        left, right = float(msg.left_cmd), float(msg.right_cmd)
+        left, right = duties
         if not all(math.isfinite(d) and -1.0 <= d <= 1.0 for d in (left, right)):
             self.bad_messages += 1
             return
@@ -128,12 +127,6 @@ class ZumyNode:
         self._actuator.command(left, right)
         self.last_duties = (left, right)
         self.commands += 1
-
-
-def handle_pending(lc: lcm.LCM) -> None:
-    """Take every message ``lc`` has ready, without waiting."""
-    while lc.handle_timeout(0) > 0:
-        pass
 
 
 async def serve_nodes(

@@ -19,6 +19,7 @@ The test judges; this module only measures.
 from __future__ import annotations
 
 import asyncio
+import itertools
 import json
 import os
 import re
@@ -35,6 +36,7 @@ from swarm.lcmtypes.fearing import base_cmd
 from tests.helpers.live_swarm import LiveSwarm
 
 CHAIN_LIMIT_S = 180.0
+AFTER_KILL_S = 2.0
 LINK_DBM = "-50"
 """Short hops: the whole chain takes 80 to 160 s of sim time at -50 dBm (seeds 1 to 5)."""
 DELIVERED = re.compile(r"delivered (\w+) from (\d+) epoch=(\d+) seq=(\d+)$")
@@ -125,13 +127,17 @@ async def kill(out: Path) -> dict[str, Any]:
     return result
 
 
-async def guard(out: Path) -> dict[str, Any]:
+async def guard(out: Path, *, guarded: bool = True) -> dict[str, Any]:
     swarm = LiveSwarm(out)
-    result: dict[str, Any] = {}
+    result: dict[str, Any] = {"guarded": guarded}
+    extra = () if guarded else ("--no-guard",)
     try:
         await swarm.start_world(2, "--link-dbm", "-55")
-        await swarm.start_bot(2)
-        _, pid = await swarm.wait_line("02", r"motor guard pid=(\d+)", 30)
+        await swarm.start_bot(2, *extra)
+        pid = None
+        if guarded:
+            _, found = await swarm.wait_line("02", r"motor guard pid=(\d+)", 30)
+            pid = int(found.group(1))
         await swarm.wait_line("02", r" running$", 30)
         await swarm.start_bot(1)
         driving = r"state ours_ascent \w+ -> DRIVING"
@@ -139,15 +145,32 @@ async def guard(out: Path) -> dict[str, Any]:
         await asyncio.sleep(max(0.0, t_driving + 0.2 - time.time()))
         result["killed_at"] = swarm.signal("02", signal.SIGKILL)
         await swarm.procs["02"].proc.wait()
-        await asyncio.sleep(2.0)
-        result["guard_alive_after_2s"] = _alive(int(pid.group(1)))
+        await asyncio.sleep(AFTER_KILL_S)
+        result["guard_alive_after_kill"] = pid is not None and _alive(pid)
     finally:
         result["exit_codes"] = await swarm.stop_all()
         _save(swarm, out)
     result["commands_02"] = _commands(out / "world" / "world.lcmlog", "02/base_cmd")
     result["bot_commands_02"] = _commands(out / "02-0.lcmlog", "02/base_cmd")
     result["guard_lines"] = [line for _, line in swarm.procs["02"].lines if "motor-guard" in line]
+    result["moved_after_kill_m"] = _moved_after(out / "world" / "truth.csv", "02", AFTER_KILL_S)
     return result
+
+
+async def unguarded(out: Path) -> dict[str, Any]:
+    """``guard`` without the guard: what the original system did (the robot drives on)."""
+    return await guard(out, guarded=False)
+
+
+def _moved_after(truth: Path, bot: str, span_s: float) -> float:
+    """How far ``bot`` went in the last ``span_s`` of the world's run (ground truth)."""
+    rows = [r.split(",") for r in truth.read_text().splitlines()[1:]]
+    mine = [(float(r[0]), float(r[2]), float(r[3])) for r in rows if r[1] == bot]
+    end = mine[-1][0]
+    window = [p for p in mine if p[0] >= end - span_s]
+    return sum(
+        ((b[1] - a[1]) ** 2 + (b[2] - a[2]) ** 2) ** 0.5 for a, b in itertools.pairwise(window)
+    )
 
 
 async def silent(out: Path) -> dict[str, Any]:
@@ -201,7 +224,9 @@ def _save(swarm: LiveSwarm, out: Path) -> None:
     (out / "transcript.json").write_text(json.dumps(swarm.transcript(), indent=1))
 
 
-SCENARIOS = {"chain": chain, "kill": kill, "guard": guard, "silent": silent}
+SCENARIOS = {
+    "chain": chain, "kill": kill, "guard": guard, "unguarded": unguarded, "silent": silent,
+}  # fmt: skip
 
 
 def main() -> None:

@@ -18,12 +18,13 @@ import lcm
 import numpy as np
 import pytest
 
+from swarm.lcm_io import handle_pending
 from swarm.lcm_motor_port import LcmMotorPort
 from swarm.motors import LIPO_2S_EMPTY_V, LIPO_2S_FULL_V, STOP, MotorCommand, MotorPort
 from swarm.sim.motor_port import SimMotorPort
 from swarm.sim.scene import RobotStart, Scene
 from swarm.sim.world import World
-from swarm.sim.zumy_node import REPORT_PERIOD_S, ZumyNode, handle_pending
+from swarm.sim.zumy_node import REPORT_PERIOD_S, ZumyNode
 from tests.helpers.errors import raises_usage_error
 
 
