@@ -21,6 +21,7 @@ from __future__ import annotations
 import asyncio
 import itertools
 import json
+import math
 import os
 import re
 import signal
@@ -33,6 +34,7 @@ from typing import Any
 import lcm
 
 from swarm.lcmtypes.fearing import base_cmd
+from swarm.lcmtypes.swarm_msgs import pose
 from tests.helpers.live_swarm import LiveSwarm
 
 CHAIN_LIMIT_S = 180.0
@@ -153,7 +155,9 @@ async def guard(out: Path, *, guarded: bool = True) -> dict[str, Any]:
     result["commands_02"] = _commands(out / "world" / "world.lcmlog", "02/base_cmd")
     result["bot_commands_02"] = _commands(out / "02-0.lcmlog", "02/base_cmd")
     result["guard_lines"] = [line for _, line in swarm.procs["02"].lines if "motor-guard" in line]
-    result["moved_after_kill_m"] = _moved_after(out / "world" / "truth.csv", "02", AFTER_KILL_S)
+    result["moved_after_kill_m"] = _moved_after(
+        out / "world" / "world.lcmlog", "02", result["killed_at"], AFTER_KILL_S
+    )
     return result
 
 
@@ -162,15 +166,20 @@ async def unguarded(out: Path) -> dict[str, Any]:
     return await guard(out, guarded=False)
 
 
-def _moved_after(truth: Path, bot: str, span_s: float) -> float:
-    """How far ``bot`` went in the last ``span_s`` of the world's run (ground truth)."""
-    rows = [r.split(",") for r in truth.read_text().splitlines()[1:]]
-    mine = [(float(r[0]), float(r[2]), float(r[3])) for r in rows if r[1] == bot]
-    end = mine[-1][0]
-    window = [p for p in mine if p[0] >= end - span_s]
-    return sum(
-        ((b[1] - a[1]) ** 2 + (b[2] - a[2]) ** 2) ** 0.5 for a, b in itertools.pairwise(window)
-    )
+def _moved_after(log: Path, bot: str, since: float, span_s: float) -> float:
+    """How far ``bot`` went in the ``span_s`` after wall time ``since``, by the poses of the
+    world's log (ground truth)."""
+    poses = []
+    events = lcm.EventLog(str(log), "r")
+    try:
+        for event in events:
+            t = event.timestamp / 1e6
+            if event.channel == f"{bot}/pose" and since <= t <= since + span_s:
+                p = pose.decode(event.data)
+                poses.append((float(p.x_m), float(p.y_m)))
+    finally:
+        events.close()
+    return sum(math.dist(a, b) for a, b in itertools.pairwise(poses))
 
 
 async def silent(out: Path) -> dict[str, Any]:
