@@ -4,7 +4,7 @@ ptys and LCM ``udpm`` multicast inside network namespaces the test creates.
 The four scenarios of :mod:`tests.helpers.live_faults` run at once, each in a namespace
 of its own (so their multicast cannot cross), once per session; each test judges one. They
 run in real time, mostly waiting, so together they take about as long as the longest
-(the whole chain, 2 to 3 minutes).
+(the whole chain, 2 to 5 minutes).
 """
 
 from __future__ import annotations
