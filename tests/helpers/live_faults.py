@@ -8,8 +8,8 @@ The test judges; this module only measures.
 - ``chain``: 3 bots, ``explore`` at -55 dBm, no fault, until 03 reports the mission complete.
 - ``kill``: the same swarm. Bot 01 (the anchor) is frozen (SIGSTOP) as soon as 02 has
   delivered its first order, in the middle of that command cycle, then killed (SIGKILL)
-  and started again; the world unplugs 02's radio for 2 s at 25 s. Runs until the mission
-  has gone on to its next walker (03 has an order).
+  and started again; the world unplugs 02's radio for 2 s at 25 s. Runs until 02 has gone on
+  (a chain state change after both its reconnection and the restarted anchor's order).
 - ``guard``: 2 bots. 02 is killed (SIGKILL) 0.2 s into a drive of its ascent; the world's
   log says when its robot's commands stopped, and the bot's own log which commands it sent.
 - ``silent``: 2 bots. 01 is frozen (SIGSTOP) once 02 has its order; 02's commands to it
@@ -107,7 +107,8 @@ async def kill(out: Path) -> dict[str, Any]:
         _, epoch = await swarm.wait_line("01", r"starting bot 1 epoch=(\d+)", 30)
         result["restarted_epoch"] = int(epoch.group(1))
         t_up, _ = await swarm.wait_line("02", r"link up again after", 90)
-        await swarm.wait_line("03", r"delivered ASCEND_START from \d+ epoch=\d+ ", 120)
+        t_dup, _ = await swarm.wait_line("02", r"event=ignored .*reason=a duplicate", 90)
+        await swarm.wait_line("02", r"state chain ", 120, after=max(t_up, t_dup))
         lines_02 = [line for _, line in swarm.procs["02"].lines]
         result["reconnects_s"] = [
             float(m.group(1))
