@@ -24,6 +24,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import statistics
 import sys
 import tempfile
@@ -62,13 +63,17 @@ def _trial(scenario: str, out: Path) -> dict[str, Any]:
 def _stop(result: dict[str, Any]) -> dict[str, Any]:
     killed = result["killed_at"]
     mine = {(c[3], c[4]) for c in result["bot_commands_02"]}
-    others = [c for c in result["commands_02"] if (c[3], c[4]) not in mine and c[0] > killed]
-    last_sent = result["bot_commands_02"][-1]
+    others = [
+        c for c in result["commands_02"]
+        if (c[3], c[4]) not in mine and c[0] > killed and c[1] == c[2] == 0.0
+    ]  # fmt: skip
+    stop_at = others[0][0] if others else math.inf
+    before = [c for c in result["commands_02"] if c[0] < stop_at]
     return {
         "guarded": result["guarded"],
-        "driving_when_killed": abs(last_sent[1]) + abs(last_sent[2]) > 0,
-        "stop_after_kill_s": round(others[0][0] - killed, 3) if others else None,
-        "stop_after_last_command_s": round(others[0][0] - last_sent[0], 3) if others else None,
+        "driving_when_killed": abs(before[-1][1]) + abs(before[-1][2]) > 0,
+        "stop_after_kill_s": round(stop_at - killed, 3) if others else None,
+        "stop_after_last_command_s": round(stop_at - before[-1][0], 3) if others else None,
         "moved_after_kill_m": round(result["moved_after_kill_m"], 3),
     }
 

@@ -4,7 +4,7 @@ ptys and LCM ``udpm`` multicast inside network namespaces the test creates.
 The four scenarios of :mod:`tests.helpers.live_faults` run at once, each in a namespace
 of its own (so their multicast cannot cross), once per session; each test judges one. They
 run in real time, mostly waiting, so together they take about as long as the longest
-(the whole chain, 2 to 5 minutes).
+(about 2 minutes; the whole chain, when it runs, 2 minutes or far more).
 """
 
 from __future__ import annotations
@@ -29,13 +29,13 @@ pytestmark = [
 ]
 
 SCENARIOS = ("kill", "guard", "silent")
-"""Run in CI. The whole chain (``chain``, 2 to 5 minutes of real time) is too long for the
-suite's budget: ``SWARM_LIVE_CHAIN=1`` adds it, and ``bench/live.py`` measures it."""
+"""Run in CI. The whole chain (``chain``, often more than 3 minutes of real time) is too long
+for the suite's budget: ``SWARM_LIVE_CHAIN=1`` adds it, and ``bench/live.py`` measures it."""
 if os.environ.get("SWARM_LIVE_CHAIN") == "1":
     SCENARIOS = ("chain", *SCENARIOS)
 CHAIN_LIMIT_S = 300.0
-"""The issue asks for 3 minutes; live runs take 2 to 4 (docs/robots.md, "Measured"): a
-walker's ascent to a sentry that stopped against a corridor wall can take two minutes."""
+"""The issue asks for 3 minutes; 5 of 12 live runs made it (docs/robots.md, "Measured"): a
+walker's ascent to a sentry that stopped against a corridor wall can take minutes."""
 STOP_LIMIT_S = 0.5
 UP_DURATION_S = 40.0
 
@@ -73,7 +73,7 @@ def _outcome(outcomes: dict[str, Any], name: str) -> dict[str, Any]:
 
 
 @pytest.mark.skipif(
-    os.environ.get("SWARM_LIVE_CHAIN") != "1", reason="set SWARM_LIVE_CHAIN=1 (2 to 5 minutes)"
+    os.environ.get("SWARM_LIVE_CHAIN") != "1", reason="set SWARM_LIVE_CHAIN=1 (3 minutes or more)"
 )
 def test_a_three_bot_explore_completes_across_processes(
     outcomes: dict[str, Any],
@@ -128,12 +128,15 @@ def test_a_robot_whose_bot_is_killed_while_driving_stops_within_half_a_second(
     mine = {(c[3], c[4]) for c in sent}
     heard = result["commands_02"]
     assert (sent[-1][3], sent[-1][4]) in {(c[3], c[4]) for c in heard}
-    after = [c for c in heard if (c[3], c[4]) not in mine]
-    assert after, "nothing but the bot commanded the robot, and it was driving when killed"
-    stop_at, left, right = after[0][:3]
-    assert (left, right) == (0.0, 0.0)
-    assert stop_at - killed <= STOP_LIMIT_S
-    assert len(after) == 1
+    # A command the bot published as it was killed may be missing from its own log: the
+    # guard's stop is the first stop after the kill that the bot did not log.
+    stops = [
+        c for c in heard
+        if c[0] > killed and (c[3], c[4]) not in mine and c[1] == c[2] == 0.0
+    ]  # fmt: skip
+    assert stops, "nothing stopped the robot"
+    assert stops[0][0] - killed <= STOP_LIMIT_S
+    assert not [c for c in heard if c[0] > stops[0][0]], "commands came after the stop"
     assert any("published a stop" in line for line in result["guard_lines"])
     assert not result["guard_alive_after_kill"]
 

@@ -42,7 +42,7 @@ CHAIN_LIMIT_S = 300.0
 docs/robots.md gives the measured times)."""
 AFTER_KILL_S = 2.0
 LINK_DBM = "-50"
-"""Short hops: the whole chain takes 80 to 160 s of sim time at -50 dBm (seeds 1 to 5)."""
+"""Short hops: the whole chain takes 78 to 158 s of sim time at -50 dBm (seeds 1 to 5)."""
 DELIVERED = re.compile(r"delivered (\w+) from (\d+) epoch=(\d+) seq=(\d+)$")
 
 
