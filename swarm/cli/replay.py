@@ -13,7 +13,7 @@ from typing import Any
 from swarm.cli.argtypes import non_empty_path
 from swarm.cli.console import Column, Table, print_table, progress
 from swarm.cli.outputs import check_writable
-from swarm.experiments.log_read import Replay, read_logs
+from swarm.experiments.log_read import Replay, check_logs, read_logs
 from swarm.experiments.mission_log import LOG_SUFFIXES
 from swarm.experiments.replay_plot import (
     plot_replay_rssi,
@@ -81,6 +81,7 @@ def register(sub: Any) -> None:
 
 def run(args: argparse.Namespace) -> int:
     out: Path = args.out
+    check_logs(args.logs)
     known = _known_senders(args.config)
     check_writable("--out", [out / name for name in OUTPUT_FILES])
     size = sum(p.stat().st_size for p in args.logs if p.is_file())

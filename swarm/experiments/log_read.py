@@ -57,6 +57,7 @@ __all__ = [
     "LogSummary",
     "Pose",
     "Replay",
+    "check_logs",
     "read_logs",
     "split_channel",
 ]
@@ -197,8 +198,7 @@ _Decoded = tuple[int, int, int, str, Any]
 
 def read_logs(paths: Sequence[Path], progress: Progress | None = None) -> Replay:
     """Read and merge ``paths`` (see the module docstring)."""
-    if not paths:
-        raise ConfigError("no log given")
+    check_logs(paths)
     logs = [_open(path) for path in paths]
     total = sum(log.size() for log in logs)
     tallies = [_Tally() for _ in paths]
@@ -217,10 +217,18 @@ def read_logs(paths: Sequence[Path], progress: Progress | None = None) -> Replay
     return _merge(paths, streams, tallies)
 
 
+def check_logs(paths: Sequence[Path]) -> None:
+    """A ConfigError naming the first of ``paths`` that is not a file (before any work)."""
+    if not paths:
+        raise ConfigError("no log given")
+    for path in paths:
+        if not path.is_file():
+            what = "is a folder, not a log" if path.is_dir() else "does not exist"
+            raise ConfigError(f"{path}: {what}")
+
+
 def _open(path: Path) -> lcm.EventLog:
-    if not path.is_file():
-        what = "is a folder, not a log" if path.is_dir() else "does not exist"
-        raise ConfigError(f"{path}: {what}")
+    check_logs([path])
     try:
         return lcm.EventLog(str(path), "r")
     except (OSError, ValueError) as exc:

@@ -180,6 +180,7 @@ CASES: list[tuple[list[str], list[str]]] = [
     # replay
     (["replay"], ["LOG"]),
     (["replay", "{tmp}/missing.lcmlog"], ["{tmp}/missing.lcmlog", "does not exist"]),
+    (["replay", "{tmp}/missing.lcmlog", "--out", "{file}"], ["missing.lcmlog", "does not exist"]),
     (["replay", "{file}"], ["{file}", "not an LCM event log"]),
     (["replay", "{tmp}"], ["{tmp}", "folder"]),
     (["replay", ""], ["LOG", "empty"]),
@@ -214,8 +215,15 @@ def _fill(text: str, tmp: Path) -> str:
 
 @pytest.mark.parametrize(("argv", "expected"), CASES, ids=lambda v: " ".join(v) or "-")
 def test_bad_input_is_one_line_naming_the_option(
-    argv: list[str], expected: list[str], tmp_path: Path, capsys: pytest.CaptureFixture[str]
+    argv: list[str],
+    expected: list[str],
+    tmp_path: Path,
+    capsys: pytest.CaptureFixture[str],
+    monkeypatch: pytest.MonkeyPatch,
 ) -> None:
+    # Default outputs (out/...) go under this test's own folder: two workers probing one
+    # out/ in the repository at once remove each other's folders.
+    monkeypatch.chdir(tmp_path)
     (tmp_path / "file").write_text("a file, not a folder")
     status = main([_fill(arg, tmp_path) for arg in argv])
     out, err = capsys.readouterr()
