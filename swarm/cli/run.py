@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import asyncio
+import dataclasses
 import signal
 import sys
 from pathlib import Path
@@ -81,8 +82,6 @@ def register(sub: Any) -> None:
 
 
 def _options(args: argparse.Namespace) -> RunOptions:
-    import dataclasses
-
     config = load_swarm_file(args.config)
     config.bot(args.bot)
     mission = config.mission

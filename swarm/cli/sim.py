@@ -9,13 +9,13 @@ from typing import Any
 
 from swarm.behaviour.algorithms import Algorithm
 from swarm.behaviour.missions import Mission
-from swarm.cli.argtypes import integer_in, non_empty_path, positive_float, real_in, seed
+from swarm.cli.argtypes import non_empty_path, positive_float
 from swarm.cli.console import Column, Table, print_table, progress
+from swarm.cli.mission_options import add_mission_options
 from swarm.cli.outputs import check_writable
 from swarm.errors import ConfigError, UsageError
 from swarm.experiments.mission import MissionConfig, MissionRun, run_mission
 from swarm.experiments.mission_summary import OUTPUT_FILES, write_outputs
-from swarm.sim.scene import scene_names
 from swarm.sim.simworld import Fidelity
 
 __all__ = ["register", "run"]
@@ -57,32 +57,7 @@ def register(sub: Any) -> None:
     )
     add = parser.add_argument
     default = MissionConfig()
-    add(
-        "--scene",
-        default=default.scene,
-        metavar="NAME|FILE",
-        help=f"a shipped scene ({', '.join(scene_names())}) or a scene file "
-        "(docs/scenes.md; default: %(default)s)",
-    )
-    add(
-        "--bots",
-        type=integer_in(2, 32),
-        default=default.bots,
-        help="bots in the swarm, 2..32 (leapfrog: 3 or more; default: %(default)s)",
-    )
-    add(
-        "--mission",
-        choices=[m.value for m in Mission],
-        default=default.mission.value,
-        help="what the swarm does (default: %(default)s)",
-    )
-    add(
-        "--algorithm",
-        choices=[a.value for a in Algorithm],
-        default=default.algorithm.value,
-        help="whose gradient ascent and descent (default: %(default)s)",
-    )
-    add("--seed", type=seed, default=default.seed, help="the world's seed (default: 1)")
+    add_mission_options(parser, bots=default.bots)
     add(
         "--out",
         type=non_empty_path,
@@ -97,27 +72,6 @@ def register(sub: Any) -> None:
         metavar="SIM_S",
         help="stop after this much sim time if the mission has not completed "
         "(default: %(default)s)",
-    )
-    add(
-        "--link-dbm",
-        type=real_in(-100.0, -30.0, unit=" dBm"),
-        default=default.link_dbm,
-        help="the minimal-connection level: where ours stops descending, and what the "
-        "metrics count as an up link (default: %(default)s)",
-    )
-    add(
-        "--margin-db",
-        type=real_in(0.0, 20.0, unit=" dB"),
-        default=default.margin_db,
-        help="ours: where the descent stops, this far above --link-dbm (a check at rest "
-        "confirms each stop at 2 dB above it, or less if the margin is less; "
-        "default: %(default)s)",
-    )
-    add(
-        "--hop-m",
-        type=real_in(0.3, 20.0, unit=" m"),
-        default=default.hop_m,
-        help="leapfrog: the spacing of the starting chain (default: %(default)s)",
     )
     add(
         "--fidelity",

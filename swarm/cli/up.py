@@ -8,10 +8,9 @@ import signal
 import sys
 from typing import Any
 
-from swarm.behaviour.algorithms import Algorithm
-from swarm.behaviour.missions import Mission
-from swarm.cli.argtypes import integer_in, non_empty_path, positive_float, real_in, seed
+from swarm.cli.argtypes import non_empty_path, positive_float
 from swarm.cli.console import print_error
+from swarm.cli.mission_options import add_mission_options, world_arguments
 from swarm.launcher import UpOptions, check_out, launch
 
 __all__ = ["register"]
@@ -40,18 +39,8 @@ def register(sub: Any) -> None:
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
     add = parser.add_argument
-    add("--scene", default="corridor", help="corridor, hall, or a scene file (default corridor)")
-    add("--bots", type=integer_in(2, 32), default=3, help="number of robots (default 3)")
+    add_mission_options(parser, bots=3)
     add("--out", type=non_empty_path, required=True, metavar="DIR", help="output directory")
-    add("--seed", type=seed, default=1, help="the world's seed (default 1)")
-    add("--mission", choices=[m.value for m in Mission], default="explore")
-    add("--algorithm", choices=[a.value for a in Algorithm], default="ours")
-    add(
-        "--link-dbm",
-        type=real_in(-100, -30, unit="dBm"),
-        default=-80.0,
-        help="the minimal-connection level of the descents (default -80)",
-    )
     add("--lcm", default="udpm://239.255.76.67:7667?ttl=0", metavar="URL", help="LCM URL")
     add("--duration-s", type=positive_float, help="stop everything after this long")
     add("--until-complete", action="store_true", help="stop once the mission is complete")
@@ -61,16 +50,12 @@ def register(sub: Any) -> None:
 
 def run(args: argparse.Namespace) -> int:
     check_out(args.out)
-    world_args = (
-        "--seed", str(args.seed), "--mission", args.mission, "--algorithm", args.algorithm,
-        "--link-dbm", repr(args.link_dbm),
-    )  # fmt: skip
     options = UpOptions(
         args.out,
         scene=args.scene,
         bots=args.bots,
         lcm=args.lcm,
-        world_args=world_args,
+        world_args=tuple(world_arguments(args)),
         run_args=("--no-guard",) if args.no_guard else (),
         duration_s=args.duration_s,
         until_complete=args.until_complete,

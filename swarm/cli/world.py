@@ -9,13 +9,9 @@ import sys
 from pathlib import Path
 from typing import Any
 
-from swarm.behaviour.algorithms import Algorithm
-from swarm.behaviour.missions import Mission
-from swarm.cli.argtypes import integer_in, non_empty_path, positive_float, real_in, seed
-from swarm.experiments.mission import MissionConfig
+from swarm.cli.argtypes import non_empty_path, positive_float
+from swarm.cli.mission_options import add_mission_options, mission_settings
 from swarm.sim.live import WorldOptions, parse_unplug, serve_world
-from swarm.sim.scene import scene_names
-from swarm.swarm_file import MissionSettings
 
 __all__ = ["READY_PREFIX", "register", "run"]
 
@@ -49,43 +45,15 @@ def register(sub: Any) -> None:
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
     add = parser.add_argument
-    default = MissionConfig()
-    add(
-        "--scene",
-        default=default.scene,
-        metavar="NAME|FILE",
-        help=f"a shipped scene ({', '.join(scene_names())}) or a scene file (default: %(default)s)",
-    )
-    add("--bots", type=integer_in(2, 32), default=3, help="robots, 2..32 (default: 3)")
+    add_mission_options(parser, bots=3)
     add("--lcm", required=True, metavar="URL", help="the LCM URL of the emulated nodes")
     add("--out", type=non_empty_path, required=True, metavar="DIR", help="output directory")
-    add("--seed", type=seed, default=default.seed, help="the world's seed (default: 1)")
     add(
         "--duration-s",
         type=positive_float,
         default=None,
         metavar="T",
         help="stop after this much world time (default: run until stopped)",
-    )
-    add("--mission", choices=[m.value for m in Mission], default=default.mission.value)
-    add("--algorithm", choices=[a.value for a in Algorithm], default=default.algorithm.value)
-    add(
-        "--link-dbm",
-        type=real_in(-100.0, -30.0, unit=" dBm"),
-        default=default.link_dbm,
-        help="the mission's minimal-connection level (default: %(default)s)",
-    )
-    add(
-        "--margin-db",
-        type=real_in(0.0, 20.0, unit=" dB"),
-        default=default.margin_db,
-        help="ours: the descent's stop margin above --link-dbm (default: %(default)s)",
-    )
-    add(
-        "--hop-m",
-        type=real_in(0.3, 20.0, unit=" m"),
-        default=default.hop_m,
-        help="leapfrog: the spacing of the starting chain (default: %(default)s)",
     )
     add(
         "--unplug",
@@ -107,9 +75,7 @@ def _unplug(text: str) -> Any:
 
 def options(args: argparse.Namespace) -> WorldOptions:
     """The world's options from the parsed arguments."""
-    mission = MissionSettings(
-        Mission(args.mission), Algorithm(args.algorithm), args.link_dbm, args.margin_db
-    )
+    mission = mission_settings(args)
     return WorldOptions(
         out=Path(args.out),
         lcm_url=args.lcm,
