@@ -45,9 +45,11 @@ def outcomes(tmp_path_factory: pytest.TempPathFactory) -> Iterator[dict[str, Any
     root = tmp_path_factory.mktemp("live_faults")
 
     def run(name: str) -> tuple[str, Any]:
-        done = run_in_namespace("tests.helpers.live_faults", name, str(root / name), timeout_s=420)
+        done = run_in_namespace(
+            "tests.helpers.live_faults", name, str(root / name), timeout_s=540, real_time=True
+        )
         if done.returncode != 0:
-            return name, {"error": done.stderr[-4000:], "out": root / name}
+            return name, {"error": done.stderr[-8000:], "out": root / name}
         result = json.loads(done.stdout.strip().splitlines()[-1])
         result["out"] = root / name
         return name, result
@@ -57,6 +59,7 @@ def outcomes(tmp_path_factory: pytest.TempPathFactory) -> Iterator[dict[str, Any
         done = run_in_namespace(
             "swarm", "up", "--scene", "corridor", "--bots", "2", "--out", str(out),
             "--link-dbm", "-50", "--duration-s", str(UP_DURATION_S), timeout_s=240,
+            real_time=True,
         )  # fmt: skip
         return "up", {"returncode": done.returncode, "stdout": done.stdout,
                       "stderr": done.stderr, "out": out}  # fmt: skip

@@ -41,6 +41,9 @@ CHAIN_LIMIT_S = 300.0
 """How long the whole chain may take before the scenario gives up (the issue asks for 3 minutes;
 docs/robots.md gives the measured times)."""
 AFTER_KILL_S = 2.0
+ASCENT_BOUND_S = 240.0
+"""An ascent ends, arrived or given up, within its own budget (``OursConfig.max_spins``, 80
+spins of about 2.4 s); 02's to the anchor usually takes 20 to 45 s."""
 LINK_DBM = "-50"
 """Short hops: the whole chain takes 78 to 158 s of sim time at -50 dBm (seeds 1 to 5)."""
 DELIVERED = re.compile(r"delivered (\w+) from (\d+) epoch=(\d+) seq=(\d+)$")
@@ -108,7 +111,7 @@ async def kill(out: Path) -> dict[str, Any]:
         result["restarted_epoch"] = int(epoch.group(1))
         t_up, _ = await swarm.wait_line("02", r"link up again after", 90)
         t_dup, _ = await swarm.wait_line("02", r"event=ignored .*reason=a duplicate", 90)
-        await swarm.wait_line("02", r"state chain ", 120, after=max(t_up, t_dup))
+        await swarm.wait_line("02", r"state chain ", ASCENT_BOUND_S, after=max(t_up, t_dup))
         lines_02 = [line for _, line in swarm.procs["02"].lines]
         result["reconnects_s"] = [
             float(m.group(1))

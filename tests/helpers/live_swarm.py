@@ -70,21 +70,32 @@ class LiveSwarm:
     async def wait_line(
         self, name: str, pattern: str, timeout_s: float, *, after: float = 0.0
     ) -> tuple[float, re.Match[str]]:
-        """The first line of ``name`` (its current process) matching, read after ``after``."""
+        """The first line of ``name`` (its current process) matching, read after ``after``.
+
+        Past ``timeout_s`` it fails naming the pattern, with the process's last lines (what
+        a CI log then shows of a live run)."""
+        try:
+            return await asyncio.wait_for(self._first(name, pattern, after), timeout_s)
+        except TimeoutError:
+            tail = "\n".join(f"  {line}" for _, line in self.procs[name].lines[-30:])
+            raise AssertionError(
+                f"{name} printed no {pattern!r} within {timeout_s} s; its last lines:\n{tail}"
+            ) from None
+
+    async def _first(self, name: str, pattern: str, after: float) -> tuple[float, re.Match[str]]:
         regex = re.compile(pattern)
-        async with asyncio.timeout(timeout_s):
-            while True:
+        while True:
+            for t, line in self.procs[name].lines:
+                if t >= after and (m := regex.search(line)):
+                    return t, m
+            if self.procs[name].proc.returncode is not None and self.procs[name].pump:
+                await self.procs[name].pump
                 for t, line in self.procs[name].lines:
                     if t >= after and (m := regex.search(line)):
                         return t, m
-                if self.procs[name].proc.returncode is not None and self.procs[name].pump:
-                    await self.procs[name].pump
-                    for t, line in self.procs[name].lines:
-                        if t >= after and (m := regex.search(line)):
-                            return t, m
-                    raise AssertionError(f"{name} exited before printing {pattern!r}")
-                self._new_line.clear()
-                await self._new_line.wait()
+                raise AssertionError(f"{name} exited before printing {pattern!r}")
+            self._new_line.clear()
+            await self._new_line.wait()
 
     def signal(self, name: str, signum: int) -> float:
         self.procs[name].proc.send_signal(signum)

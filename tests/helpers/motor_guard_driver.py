@@ -43,14 +43,17 @@ class Sender:
         self.lc.subscribe("01/base_cmd", self._on)
 
     def send(self, left: float, right: float) -> float:
+        """Publish a command; the monotonic time just *before* it went out (the guard may
+        hear it before ``publish`` returns, so a time taken after could be late)."""
         msg: Any = new_message(base_cmd)
         msg.header = new_message(header)
         msg.header.seq = self.seq
         msg.header.time = time.time()
         msg.left_cmd, msg.right_cmd = left, right
         self.seq += 1
+        sent_s = time.monotonic()
         self.lc.publish("01/base_cmd", msg.encode())
-        return time.monotonic()
+        return sent_s
 
     def listen(self, seconds: float, *, until_stops: int | None = None) -> None:
         end = time.monotonic() + seconds

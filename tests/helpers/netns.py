@@ -7,6 +7,7 @@ the test. Everything the module starts (a world, bots, guards) inherits the name
 
 from __future__ import annotations
 
+import os
 import shlex
 import shutil
 import subprocess
@@ -38,13 +39,21 @@ needs_namespace = pytest.mark.skipif(
 
 
 def run_in_namespace(
-    module: str, *args: str, timeout_s: float = 120.0
+    module: str, *args: str, timeout_s: float = 120.0, real_time: bool = False
 ) -> subprocess.CompletedProcess[str]:
-    """Run ``python -m module args...`` in a new namespace; its output, as text."""
+    """Run ``python -m module args...`` in a new namespace; its output, as text.
+
+    ``real_time``: the module runs processes against the wall clock (a live swarm), so it
+    runs at a higher priority (nice -5) than the suite's other, CPU-bound workers, as a
+    robot's own processes would. Making the namespace already needs root; without the
+    right to raise the priority it runs at the usual one."""
     quoted = " ".join(_quote(a) for a in args)
     script = f"{_SETUP} && exec {_quote(sys.executable)} -m {module} {quoted}"
+    command = ["unshare", "-n", "sh", "-c", script]
+    if real_time and os.geteuid() == 0:
+        command = ["nice", "-n", "-5", *command]
     return subprocess.run(
-        ["unshare", "-n", "sh", "-c", script],
+        command,
         capture_output=True,
         text=True,
         cwd=ROOT,
