@@ -62,18 +62,14 @@ def _trial(scenario: str, out: Path) -> dict[str, Any]:
 
 def _stop(result: dict[str, Any]) -> dict[str, Any]:
     killed = result["killed_at"]
-    mine = {(c[3], c[4]) for c in result["bot_commands_02"]}
-    others = [
-        c for c in result["commands_02"]
-        if (c[3], c[4]) not in mine and c[0] > killed and c[1] == c[2] == 0.0
-    ]  # fmt: skip
-    stop_at = others[0][0] if others else math.inf
+    stop = result["guard_stop"]
+    stop_at = stop[0] if stop else math.inf
     before = [c for c in result["commands_02"] if c[0] < stop_at]
     return {
         "guarded": result["guarded"],
         "driving_when_killed": abs(before[-1][1]) + abs(before[-1][2]) > 0,
-        "stop_after_kill_s": round(stop_at - killed, 3) if others else None,
-        "stop_after_last_command_s": round(stop_at - before[-1][0], 3) if others else None,
+        "stop_after_kill_s": round(stop_at - killed, 3) if stop else None,
+        "stop_after_last_command_s": round(stop_at - before[-1][0], 3) if stop else None,
         "moved_after_kill_m": round(result["moved_after_kill_m"], 3),
     }
 

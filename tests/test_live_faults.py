@@ -128,18 +128,12 @@ def test_a_robot_whose_bot_is_killed_while_driving_stops_within_half_a_second(
     sent = result["bot_commands_02"]
     assert sent
     assert abs(sent[-1][1]) + abs(sent[-1][2]) > 0, "the bot was not driving when killed"
-    mine = {(c[3], c[4]) for c in sent}
     heard = result["commands_02"]
     assert (sent[-1][3], sent[-1][4]) in {(c[3], c[4]) for c in heard}
-    # A command the bot published as it was killed may be missing from its own log: the
-    # guard's stop is the first stop after the kill that the bot did not log.
-    stops = [
-        c for c in heard
-        if c[0] > killed and (c[3], c[4]) not in mine and c[1] == c[2] == 0.0
-    ]  # fmt: skip
-    assert stops, "nothing stopped the robot"
-    assert stops[0][0] - killed <= STOP_LIMIT_S
-    assert not [c for c in heard if c[0] > stops[0][0]], "commands came after the stop"
+    stop = result["guard_stop"]
+    assert stop, "nothing stopped the robot"
+    assert stop[0] - killed <= STOP_LIMIT_S
+    assert not [c for c in heard if c[0] > stop[0]], "commands came after the stop"
     assert any("published a stop" in line for line in result["guard_lines"])
     assert not result["guard_alive_after_kill"]
 

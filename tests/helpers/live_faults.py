@@ -160,6 +160,9 @@ async def guard(out: Path, *, guarded: bool = True) -> dict[str, Any]:
         _save(swarm, out)
     result["commands_02"] = _commands(out / "world" / "world.lcmlog", "02/base_cmd")
     result["bot_commands_02"] = _commands(out / "02-0.lcmlog", "02/base_cmd")
+    result["guard_stop"] = _foreign_stop(
+        result["commands_02"], result["bot_commands_02"], result["killed_at"]
+    )
     result["guard_lines"] = [line for _, line in swarm.procs["02"].lines if "motor-guard" in line]
     result["moved_after_kill_m"] = _moved_after(
         out / "world" / "world.lcmlog", "02", result["killed_at"], AFTER_KILL_S
@@ -170,6 +173,19 @@ async def guard(out: Path, *, guarded: bool = True) -> dict[str, Any]:
 async def unguarded(out: Path) -> dict[str, Any]:
     """``guard`` without the guard: what the original system did (the robot drives on)."""
     return await guard(out, guarded=False)
+
+
+def _foreign_stop(
+    heard: list[list[float]], sent: list[list[float]], killed: float
+) -> list[float] | None:
+    """The first stop the world heard after the kill that the bot did not send: the guard's.
+    (A command the bot published as it was killed may be missing from its own log, so the
+    first command after the kill is not enough.)"""
+    mine = {(c[3], c[4]) for c in sent}
+    for c in heard:
+        if c[0] > killed and (c[3], c[4]) not in mine and c[1] == c[2] == 0.0:
+            return c
+    return None
 
 
 def _moved_after(log: Path, bot: str, since: float, span_s: float) -> float:
