@@ -5,7 +5,8 @@ served from the asyncio loop through its file descriptor, tells the core every c
 hears, asks it at the core's deadline, and publishes a stop ``fearing.base_cmd`` (its own
 header ``seq``, ``time`` the wall clock) when the core says so, reporting each stop to
 ``report`` (the CLI prints one line). :func:`spawn_guard` starts
-``python -m swarm motor-guard`` as a process of its own session, for ``run``.
+``python -m swarm motor-guard`` as a process of its own session, for ``run``, and returns
+once it is listening.
 
 Guaranteed:
 
@@ -26,6 +27,7 @@ from __future__ import annotations
 
 import asyncio
 import os
+import select
 import subprocess
 import sys
 import time
@@ -38,7 +40,12 @@ from swarm.lcm_io import decode_duties, encode_duties, handle_pending
 from swarm.motion.guard import DEFAULT_QUIET_S, MotorGuardCore, StopNeeded
 from swarm.motors import STOP
 
-__all__ = ["MotorGuard", "open_lcm", "spawn_guard"]
+__all__ = ["GUARD_READY_S", "READY", "MotorGuard", "open_lcm", "spawn_guard"]
+
+READY = b"ready\n"
+"""What a guard started with ``--ready-fd`` writes there once it is listening."""
+GUARD_READY_S = 30.0
+"""How long :func:`spawn_guard` waits for that (a guard starts in about 0.2 s)."""
 
 
 def open_lcm(url: str) -> lcm.LCM:
@@ -161,15 +168,26 @@ def _ended(pid: int, loop: asyncio.AbstractEventLoop) -> asyncio.Event:
 
 
 def spawn_guard(
-    bot: str, lcm_url: str, *, quiet_s: float = DEFAULT_QUIET_S, stdout: int | None = None
+    bot: str,
+    lcm_url: str,
+    *,
+    quiet_s: float = DEFAULT_QUIET_S,
+    stdout: int | None = None,
+    ready_s: float = GUARD_READY_S,
 ) -> subprocess.Popen[bytes]:
-    """Start ``python -m swarm motor-guard`` for ``bot`` on ``lcm_url``, watching this process.
+    """Start ``python -m swarm motor-guard`` for ``bot`` on ``lcm_url``, watching this process,
+    and return once it is listening.
 
     It runs in a session of its own, so a signal to this process's group (a SIGKILL of the
     bot) does not reach it; it exits by itself once this process is gone and the robot still.
     The caller terminates it (SIGTERM: exit 0) on a clean exit. Its output goes to
     ``stdout`` (default: this process's).
+
+    It is handed the write end of a pipe (``--ready-fd``) and says ``ready`` on it once
+    subscribed, so a robot never drives before its guard hears it. A guard that exits first,
+    or is not listening within ``ready_s`` (then it is killed), is a :class:`LinkError`.
     """
+    read_fd, write_fd = os.pipe()
     command = [
         sys.executable,
         "-m",
@@ -183,5 +201,40 @@ def spawn_guard(
         repr(quiet_s),
         "--parent",
         str(os.getpid()),
+        "--ready-fd",
+        str(write_fd),
     ]
-    return subprocess.Popen(command, start_new_session=True, stdout=stdout)
+    try:
+        guard = subprocess.Popen(
+            command, start_new_session=True, stdout=stdout, pass_fds=(write_fd,)
+        )
+    finally:
+        os.close(write_fd)
+    try:
+        _await_ready(guard, read_fd, ready_s, bot)
+    except BaseException:
+        guard.kill()
+        guard.wait()
+        raise
+    finally:
+        os.close(read_fd)
+    return guard
+
+
+def _await_ready(guard: subprocess.Popen[bytes], fd: int, ready_s: float, bot: str) -> None:
+    deadline = time.monotonic() + ready_s
+    said = b""
+    while READY not in said:
+        left = deadline - time.monotonic()
+        if left <= 0 or not select.select([fd], [], [], left)[0]:
+            raise LinkError(f"the motor guard for {bot} was not listening within {ready_s:g} s")
+        chunk = os.read(fd, 64)
+        if not chunk:
+            try:
+                status: int | None = guard.wait(timeout=1.0)
+            except subprocess.TimeoutExpired:
+                status = None
+            raise LinkError(
+                f"the motor guard for {bot} exited (status {status}) before it was listening"
+            )
+        said += chunk

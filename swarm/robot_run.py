@@ -10,7 +10,8 @@ and against ``python -m swarm world`` (ptys, multicast on one machine).
 - **Epoch.** The boot epoch comes from the state directory (:mod:`swarm.boot_epoch`) and
   rises on every start, before the radio sends anything.
 - **Guard.** Unless ``guard`` is off, a ``motor-guard`` process (:mod:`swarm.motor_guard`)
-  is started first, in its own session, to stop the robot if this process dies; a clean
+  is started first, in its own session, to stop the robot if this process dies; the bot is
+  built only once the guard is listening, so the robot never drives unguarded. A clean
   exit stops the motors itself and then ends the guard.
 - **Output.** One line per protocol delivery, command outcome, state change, behaviour
   note and log record of the stack (``log warning 02:radio: link up again after 0.412 s``),
@@ -229,10 +230,14 @@ def _guarded(options: RunOptions, spec: BotSpec, printer: _Printer) -> Iterator[
         return
     from swarm.motor_guard import spawn_guard
 
+    started = time.monotonic()
     guard: subprocess.Popen[bytes] = spawn_guard(
         spec.label, spec.motor_url, quiet_s=options.guard_quiet_s
     )
-    printer.line(f"motor guard pid={guard.pid} quiet_s={options.guard_quiet_s:g}")
+    printer.line(
+        f"motor guard pid={guard.pid} quiet_s={options.guard_quiet_s:g} "
+        f"listening after {time.monotonic() - started:.3f} s"
+    )
     try:
         yield
     finally:

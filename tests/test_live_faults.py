@@ -131,7 +131,11 @@ def test_a_robot_whose_bot_is_killed_while_driving_stops_within_half_a_second(
     heard = result["commands_02"]
     assert (sent[-1][3], sent[-1][4]) in {(c[3], c[4]) for c in heard}
     stop = result["guard_stop"]
-    assert stop, "nothing stopped the robot"
+    after = [c for c in heard if c[0] > killed]
+    assert stop, (
+        f"nothing stopped the robot; the guard said {result['guard_lines']}, alive after the "
+        f"kill: {result['guard_alive_after_kill']}; the world heard after the kill: {after[:5]}"
+    )
     assert stop[0] - killed <= STOP_LIMIT_S
     assert not [c for c in heard if c[0] > stop[0]], "commands came after the stop"
     assert any("published a stop" in line for line in result["guard_lines"])

@@ -7,16 +7,20 @@ from __future__ import annotations
 
 import asyncio
 import json
+import os
+import subprocess
 import sys
+from pathlib import Path
 from typing import Any
 
 import lcm
 import pytest
 
 from swarm.cli import main
+from swarm.errors import LinkError
 from swarm.lcmtypes import new_message
 from swarm.lcmtypes.fearing import base_cmd, header
-from swarm.motor_guard import MotorGuard
+from swarm.motor_guard import MotorGuard, spawn_guard
 from tests.helpers.netns import needs_namespace, run_in_namespace
 
 QUIET_S = 0.05
@@ -175,3 +179,44 @@ def test_the_motor_guard_command_over_udpm(scenario: str) -> None:
         assert result["stops"] == 1
         assert result["stop_after_s"] >= result["quiet_s"]
         assert "published a stop after" in result["guard_lines"][1]
+
+
+def test_spawn_guard_returns_once_the_guard_is_listening() -> None:
+    guard = spawn_guard("01", "memq://", quiet_s=QUIET_S, stdout=subprocess.PIPE)
+    try:
+        assert guard.poll() is None
+        assert guard.stdout is not None
+        assert guard.stdout.readline().decode().startswith("motor-guard 01: watching 01/base_cmd")
+    finally:
+        guard.terminate()
+        assert guard.wait(WAIT_S) == 0
+        guard.stdout.close()  # type: ignore[union-attr]
+
+
+def test_a_guard_that_exits_before_listening_is_an_error_with_its_status() -> None:
+    with pytest.raises(LinkError, match=r"motor guard for 01 exited \(status 2\) before"):
+        spawn_guard("01", "nosuch://x", stdout=subprocess.DEVNULL)
+
+
+def test_a_guard_not_listening_in_time_is_an_error_and_is_killed() -> None:
+    before = _guards()
+    with pytest.raises(LinkError, match=r"motor guard for 01 was not listening within 0\.001 s"):
+        spawn_guard("01", "memq://", stdout=subprocess.DEVNULL, ready_s=0.001)
+    assert _guards() == before
+
+
+def _guards() -> set[int]:
+    """The pids of this process's children that are motor guards."""
+    found = set()
+    for entry in Path("/proc").iterdir():
+        if not entry.name.isdigit():
+            continue
+        try:
+            stat = (entry / "stat").read_text()
+            cmdline = (entry / "cmdline").read_bytes()
+        except OSError:
+            continue
+        ppid = int(stat.rsplit(")", 1)[1].split()[1])
+        if ppid == os.getpid() and b"motor-guard" in cmdline:
+            found.add(int(entry.name))
+    return found

@@ -3,20 +3,24 @@
 Runs :class:`swarm.motor_guard.MotorGuard` for ``--bot`` on ``--lcm``. It prints one line
 once it is listening (``motor-guard BOT: watching BOT/base_cmd on URL ...``), then one line
 per stop it publishes (:func:`stop_line`). Guaranteed: SIGINT and SIGTERM exit 0; with
-``--parent PID`` it exits 0 once that process is gone and the robot is still; a URL LCM
-cannot open is one line on stderr and exit status 2. See docs/motor-guard.md.
+``--parent PID`` it exits 0 once that process is gone and the robot is still; with
+``--ready-fd FD`` it writes ``ready`` to that inherited descriptor, and closes it, once it
+is listening (how :func:`swarm.motor_guard.spawn_guard` knows); a URL LCM cannot open is one
+line on stderr and exit status 2. See docs/motor-guard.md.
 """
 
 from __future__ import annotations
 
 import argparse
 import asyncio
+import contextlib
+import os
 import signal
 from typing import Any
 
 from swarm.cli.argtypes import integer_in, positive_float
 from swarm.motion.guard import DEFAULT_QUIET_S, StopNeeded
-from swarm.motor_guard import MotorGuard, open_lcm
+from swarm.motor_guard import READY, MotorGuard, open_lcm
 
 __all__ = ["register", "stop_line"]
 
@@ -54,6 +58,13 @@ def register(sub: Any) -> None:
         default=None,
         help="exit once this process is gone and the robot is still",
     )
+    parser.add_argument(
+        "--ready-fd",
+        type=integer_in(0),
+        default=None,
+        help="write 'ready' to this inherited file descriptor once listening, and close it "
+        "(for a supervisor that must not drive before the guard watches)",
+    )
     parser.set_defaults(func=_run)
 
 
@@ -74,14 +85,23 @@ def _run(args: argparse.Namespace) -> int:
         quiet_s=args.quiet_s,
         report=lambda stop: print(stop_line(args.bot, stop), flush=True),
         url=args.lcm,
-        ready=lambda: print(
-            f"motor-guard {args.bot}: watching {args.bot}/base_cmd on {args.lcm} "
-            f"(stop after {args.quiet_s:g} s of quiet)",
-            flush=True,
-        ),
+        ready=lambda: _ready(args),
     )
     asyncio.run(_guard(guard, args.parent))
     return 0
+
+
+def _ready(args: argparse.Namespace) -> None:
+    print(
+        f"motor-guard {args.bot}: watching {args.bot}/base_cmd on {args.lcm} "
+        f"(stop after {args.quiet_s:g} s of quiet)",
+        flush=True,
+    )
+    if args.ready_fd is not None:
+        with contextlib.suppress(OSError):  # the supervisor gave up waiting: guard anyway
+            os.write(args.ready_fd, READY)
+        with contextlib.suppress(OSError):
+            os.close(args.ready_fd)
 
 
 async def _guard(guard: MotorGuard, parent: int | None) -> None:

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import argparse
 import subprocess
 import sys
 from pathlib import Path
@@ -34,6 +35,39 @@ def test_each_subcommand_has_a_real_help(name: str, capsys: pytest.CaptureFixtur
     out = capsys.readouterr().out
     assert f"usage: python -m swarm {name}" in out
     assert len(out.splitlines()) >= 4
+
+
+def _help_of(parser: argparse.ArgumentParser, name: str) -> str:
+    action = next(a for a in parser._actions if a.dest == "command")
+    sub: argparse.ArgumentParser = action.choices[name]  # type: ignore[index]
+    return sub.format_help()
+
+
+@pytest.mark.parametrize("name", _subcommands())
+def test_a_command_named_first_is_parsed_by_its_module_alone_as_by_all(name: str) -> None:
+    alone = build_parser([name])
+    action = next(a for a in alone._actions if a.dest == "command")
+    assert list(action.choices) == [name]  # type: ignore[arg-type]
+    assert _help_of(alone, name) == _help_of(build_parser(), name)
+
+
+def test_a_name_that_is_no_command_is_refused_naming_every_command(
+    capsys: pytest.CaptureFixture[str],
+) -> None:
+    assert main(["motor_guard"]) == 2
+    err = capsys.readouterr().err
+    assert "invalid choice: 'motor_guard'" in err
+    for name in _subcommands():
+        assert f"'{name}'" in err
+
+
+def test_the_guard_command_does_not_import_the_simulator() -> None:
+    code = (
+        "import sys; from swarm.cli import build_parser; build_parser(['motor-guard']); "
+        "print(sorted(m for m in sys.modules if m.startswith(('swarm.sim', 'swarm.bot'))))"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.strip() == "[]"
 
 
 def test_user_error_is_one_line_without_traceback(tmp_path: Path) -> None:
