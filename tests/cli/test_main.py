@@ -27,6 +27,16 @@ def test_help_lists_subcommands() -> None:
     assert "diagram" in _subcommands()
 
 
+def test_the_readme_s_command_table_has_a_row_for_every_command() -> None:
+    readme = (Path(__file__).parents[2] / "README.md").read_text()
+    table = readme.split("## The command line", 1)[1].split("\n## ", 1)[0]
+    rows = [line.split("|")[1].strip() for line in table.splitlines() if line.startswith("| `")]
+    missing = [
+        name for name in _subcommands() if not any(r.strip("`").split()[0] == name for r in rows)
+    ]
+    assert not missing, f"README's command table has no row for {missing}"
+
+
 @pytest.mark.parametrize("name", _subcommands())
 def test_each_subcommand_has_a_real_help(name: str, capsys: pytest.CaptureFixture[str]) -> None:
     with pytest.raises(SystemExit) as exc:
