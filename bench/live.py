@@ -81,9 +81,17 @@ def _median(rows: list[dict[str, Any]], scenario: str, key: str) -> float | None
 
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    parser.add_argument("--repeats", type=int, default=3)
+    parser.add_argument("--repeats", type=int, default=3, help="trials per scenario (default 3)")
     parser.add_argument("--jobs", type=int, default=2, help="scenarios at once (default 2)")
-    parser.add_argument("--scenarios", nargs="+", default=["guard", "unguarded", "kill", "chain"])
+    parser.add_argument(
+        "--scenarios",
+        nargs="+",
+        choices=["guard", "unguarded", "kill", "chain"],
+        default=["guard", "unguarded", "kill", "chain"],
+        help="guard: SIGKILL while driving under run's guard; unguarded: the same without it, "
+        "as the original system ran; kill: kill mid-cycle and unplug (reconnect time); "
+        "chain: the whole explore mission, end to end (default: all four)",
+    )
     args = parser.parse_args()
     if not namespace_available():
         print("bench/live.py: needs unshare -n (a network namespace)", file=sys.stderr)
