@@ -34,8 +34,9 @@ for the suite's budget: ``SWARM_LIVE_CHAIN=1`` adds it, and ``bench/live.py`` me
 if os.environ.get("SWARM_LIVE_CHAIN") == "1":
     SCENARIOS = ("chain", *SCENARIOS)
 CHAIN_LIMIT_S = 300.0
-"""The issue asks for 3 minutes; 5 of 12 live runs made it (docs/robots.md, "Measured"): a
-walker's ascent to a sentry that stopped against a corridor wall can take minutes."""
+"""The issue asks for 3 minutes; 5 of 14 live runs made it (docs/robots.md, "Measured"): a
+walker's ascent to a sentry that stopped against a corridor wall, and its own descents held there,
+can take minutes."""
 STOP_LIMIT_S = 0.5
 UP_DURATION_S = 40.0
 
