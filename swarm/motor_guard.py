@@ -11,15 +11,19 @@ once it is listening.
 Guaranteed:
 
 - Times are the loop's clock (monotonic); a stop follows ``quiet_s`` of quiet after a moving
-  command, never sooner (the core's guarantee), and is published once.
+  command, never sooner (the core's guarantee). It is published ``stop_copies`` times (3 by
+  default), ``stop_gap_s`` (0.05 s) apart, each copy with its own ``seq``, so that one lost
+  datagram does not leave the robot driving; a moving command heard between copies cancels
+  the rest, so a late copy never stops a sender that has come back.
 - With ``parent``, :meth:`MotorGuard.run` returns once that process has ended *and* the
-  robot is still (its last command a stop, or the guard's own stop published). The parent
+  robot is still (its last command a stop, or the guard's own stop published, every copy).
+  The parent
   is watched through a pidfd, so a zombie counts as ended and nothing polls.
 - A ``base_cmd`` that does not decode is ignored (counted in :attr:`MotorGuard.bad_messages`).
 - A URL LCM cannot open is a :class:`~swarm.errors.ConfigError` naming it; a failed publish
   is a :class:`~swarm.errors.LinkError`.
 
-Not guaranteed: that the stop reaches the robot (one UDP datagram, no acknowledgement), nor
+Not guaranteed: that the stop reaches the robot (UDP datagrams, no acknowledgement), nor
 a stop time tighter than ``quiet_s`` plus the loop's latency (bench/motor_guard.py measures it).
 """
 
@@ -35,17 +39,29 @@ from collections.abc import Callable
 
 import lcm
 
-from swarm.errors import ConfigError, LinkError
+from swarm.errors import ConfigError, LinkError, UsageError
 from swarm.lcm_io import decode_duties, encode_duties, handle_pending
 from swarm.motion.guard import DEFAULT_QUIET_S, MotorGuardCore, StopNeeded
 from swarm.motors import STOP
 
-__all__ = ["GUARD_READY_S", "READY", "MotorGuard", "open_lcm", "spawn_guard"]
+__all__ = [
+    "GUARD_READY_S",
+    "READY",
+    "STOP_COPIES",
+    "STOP_GAP_S",
+    "MotorGuard",
+    "open_lcm",
+    "spawn_guard",
+]
 
 READY = b"ready\n"
 """What a guard started with ``--ready-fd`` writes there once it is listening."""
 GUARD_READY_S = 30.0
 """How long :func:`spawn_guard` waits for that (a guard starts in about 0.2 s)."""
+STOP_COPIES = 3
+"""How many times each stop is published (the node takes a repeated stop as one)."""
+STOP_GAP_S = 0.05
+"""The time between copies: a burst of loss on a loaded host does not take them all."""
 
 
 def open_lcm(url: str) -> lcm.LCM:
@@ -68,7 +84,13 @@ class MotorGuard:
         report: Callable[[StopNeeded], None] | None = None,
         ready: Callable[[], None] | None = None,
         url: str = "lcm",
+        stop_copies: int = STOP_COPIES,
+        stop_gap_s: float = STOP_GAP_S,
     ) -> None:
+        if stop_copies < 1 or not stop_gap_s > 0:
+            raise UsageError(
+                f"stop_copies must be >= 1 and stop_gap_s > 0, got {stop_copies}, {stop_gap_s}"
+            )
         self._lc = lc
         self._bot = bot
         self._url = url
@@ -76,6 +98,10 @@ class MotorGuard:
         self._report = report
         self._ready = ready
         self._seq = 0
+        self._stop_copies = stop_copies
+        self._stop_gap_s = stop_gap_s
+        self._copies_left = 0
+        self._copy_at: float | None = None
         self._heard = asyncio.Event()
         self._loop: asyncio.AbstractEventLoop | None = None
         self.stops: list[StopNeeded] = []
@@ -100,15 +126,20 @@ class MotorGuard:
         if self._ready is not None:
             self._ready()
         try:
-            while not (gone is not None and gone.is_set() and self._core.still):
+            while not (gone is not None and gone.is_set() and self._settled):
                 await self._wait(loop, gone)
                 self._poll(loop.time())
         finally:
             loop.remove_reader(self._lc.fileno())
             self._lc.unsubscribe(self._subscription)
 
+    @property
+    def _settled(self) -> bool:
+        return self._core.still and self._copy_at is None
+
     async def _wait(self, loop: asyncio.AbstractEventLoop, gone: asyncio.Event | None) -> None:
-        deadline = self._core.next_deadline()
+        deadlines = [d for d in (self._core.next_deadline(), self._copy_at) if d is not None]
+        deadline = min(deadlines, default=None)
         timeout = None if deadline is None else max(0.0, deadline - loop.time())
         self._heard.clear()
         waits = [asyncio.ensure_future(self._heard.wait())]
@@ -121,13 +152,29 @@ class MotorGuard:
                 waiter.cancel()
 
     def _poll(self, now: float) -> None:
+        self._copy(now)
         stop = self._core.poll(now)
         if stop is None:
             return
         self._publish_stop()
+        self._copies_left = self._stop_copies - 1
+        self._copy_at = now + self._stop_gap_s if self._copies_left else None
         self.stops.append(stop)
         if self._report is not None:
             self._report(stop)
+
+    def _copy(self, now: float) -> None:
+        """Publish the next copy of the last stop when it is due; none once the robot drives."""
+        if self._copy_at is None:
+            return
+        if not self._core.still:
+            self._copies_left, self._copy_at = 0, None
+            return
+        if now < self._copy_at:
+            return
+        self._publish_stop()
+        self._copies_left -= 1
+        self._copy_at = now + self._stop_gap_s if self._copies_left else None
 
     def _handle_pending(self) -> None:
         handle_pending(self._lc)

@@ -19,6 +19,7 @@ from typing import Any
 
 import pytest
 
+from swarm.motor_guard import STOP_COPIES
 from tests.helpers.netns import needs_namespace, run_in_namespace
 
 pytestmark = [
@@ -138,7 +139,9 @@ def test_a_robot_whose_bot_is_killed_while_driving_stops_within_half_a_second(
         f"kill: {result['guard_alive_after_kill']}; the world heard after the kill: {after[:5]}"
     )
     assert stop[0] - killed <= STOP_LIMIT_S
-    assert not [c for c in heard if c[0] > stop[0]], "commands came after the stop"
+    later = [c for c in heard if c[0] > stop[0]]
+    assert all(c[1] == c[2] == 0.0 for c in later), "a moving command came after the stop"
+    assert len(later) <= STOP_COPIES - 1  # the guard's copies of its stop, no more
     assert any("published a stop" in line for line in result["guard_lines"])
     assert not result["guard_alive_after_kill"]
 

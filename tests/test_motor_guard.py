@@ -6,6 +6,7 @@ before quiet_s of quiet"."""
 from __future__ import annotations
 
 import asyncio
+import itertools
 import json
 import os
 import subprocess
@@ -17,10 +18,10 @@ import lcm
 import pytest
 
 from swarm.cli import main
-from swarm.errors import LinkError
+from swarm.errors import LinkError, UsageError
 from swarm.lcmtypes import new_message
 from swarm.lcmtypes.fearing import base_cmd, header
-from swarm.motor_guard import MotorGuard, spawn_guard
+from swarm.motor_guard import STOP_COPIES, MotorGuard, spawn_guard
 from tests.helpers.netns import needs_namespace, run_in_namespace
 
 QUIET_S = 0.05
@@ -116,10 +117,66 @@ async def test_with_a_parent_it_stops_the_robot_then_returns_once_the_parent_is_
     sender.send(0.5, 0.5)
     parent.kill()
     await parent.wait()
-    await asyncio.wait_for(task, WAIT_S)  # returns by itself
+    await asyncio.wait_for(task, WAIT_S)  # returns by itself, once every copy is out
     assert len(guard.stops) == 1
-    lc.handle_timeout(1000)  # the guard served this instance; its stop is still queued
-    assert sender.heard[-1][1:] == (0.0, 0.0)
+    while lc.handle_timeout(100) > 0:  # the guard served this instance; its stops are queued
+        pass
+    assert [cmd for _, *cmd in sender.heard] == [[0.5, 0.5]] + [[0.0, 0.0]] * STOP_COPIES
+
+
+@pytest.mark.asyncio
+async def test_each_stop_goes_out_as_copies_with_their_own_seq_and_counts_once() -> None:
+    lc = lcm.LCM("memq://")
+    sender = Sender(lc)
+    stops: list[tuple[float, int]] = []
+
+    def on(channel: str, data: bytes) -> None:
+        msg = base_cmd.decode(data)
+        if msg.left_cmd == msg.right_cmd == 0.0:
+            stops.append((asyncio.get_running_loop().time(), msg.header.seq))
+
+    lc.subscribe("01/base_cmd", on)
+    guard = MotorGuard(lc, "01", quiet_s=QUIET_S, stop_copies=3, stop_gap_s=0.02)
+    task = asyncio.ensure_future(guard.run())
+    await _settle()
+    sender.send(0.25, 0.25)
+    await asyncio.sleep(QUIET_S + 0.3)
+    assert [seq for _, seq in stops] == [0, 1, 2]
+    times = [t for t, _ in stops]
+    assert all(later - earlier >= 0.02 for earlier, later in itertools.pairwise(times))
+    assert len(guard.stops) == 1
+    assert guard.core.still
+    task.cancel()
+    with pytest.raises(asyncio.CancelledError):
+        await task
+
+
+@pytest.mark.asyncio
+async def test_a_sender_that_comes_back_between_copies_gets_no_late_stop() -> None:
+    lc = lcm.LCM("memq://")
+    sender = Sender(lc)
+    guard = MotorGuard(lc, "01", quiet_s=0.3, stop_copies=3, stop_gap_s=0.1)
+    task = asyncio.ensure_future(guard.run())
+    await _settle()
+    sender.send(0.25, 0.25)
+    await asyncio.wait_for(sender.stop_heard.wait(), WAIT_S)
+    for _ in range(4):  # back at once, within the guard's quiet time, past both copies' times
+        sender.send(0.5, 0.5)
+        await asyncio.sleep(0.1)
+    heard = [cmd for _, *cmd in sender.heard]
+    assert heard == [[0.25, 0.25], [0.0, 0.0]] + [[0.5, 0.5]] * 4
+    assert not guard.core.still
+    task.cancel()
+    with pytest.raises(asyncio.CancelledError):
+        await task
+
+
+def test_a_guard_needs_a_copy_and_a_positive_gap() -> None:
+    lc = lcm.LCM("memq://")
+    with pytest.raises(UsageError, match="stop_copies"):
+        MotorGuard(lc, "01", stop_copies=0)
+    with pytest.raises(UsageError, match="stop_gap_s"):
+        MotorGuard(lc, "01", stop_gap_s=0.0)
 
 
 @pytest.mark.asyncio

@@ -6,7 +6,7 @@ drives on. The guard is a separate process that hears every command on ``<bot>/b
 and stops the robot once they have gone quiet. This module is its decision, without I/O::
 
     STILL --command (moving)--> DRIVING --command (stop)--> STILL
-    DRIVING --poll (quiet for quiet_s)--> STILL   and the guard publishes one stop
+    DRIVING --poll (quiet for quiet_s)--> STILL   and the guard publishes a stop
 
 - :meth:`MotorGuardCore.command` is told each command seen (left and right duty, ``now``);
   :meth:`MotorGuardCore.poll` is asked at ``now`` and returns a :class:`StopNeeded` when the
@@ -18,8 +18,8 @@ command, and once per such quiet spell: after it, the core stays quiet until a n
 moving command (the guard's own stop, heard back, changes nothing). A robot that has
 never been commanded, or whose last command was a stop, is :attr:`~MotorGuardCore.still`.
 
-Not guaranteed: that the stop reaches the robot (the shell publishes it once, on UDP
-multicast, with no acknowledgement), nor anything about the robot between its last
+Not guaranteed: that the stop reaches the robot (the shell publishes a few copies of it on
+UDP multicast, with no acknowledgement), nor anything about the robot between its last
 command and the stop: up to ``quiet_s`` plus the shell's latency, it runs that command.
 """
 
