@@ -79,6 +79,9 @@ def _median(rows: list[dict[str, Any]], scenario: str, key: str) -> float | None
     return round(statistics.median(values), 3) if values else None
 
 
+SCENARIOS = ("guard", "unguarded", "kill", "chain")
+
+
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--repeats", type=int, default=3, help="trials per scenario (default 3)")
@@ -86,8 +89,8 @@ def main() -> int:
     parser.add_argument(
         "--scenarios",
         nargs="+",
-        choices=["guard", "unguarded", "kill", "chain"],
-        default=["guard", "unguarded", "kill", "chain"],
+        choices=SCENARIOS,
+        default=list(SCENARIOS),
         help="guard: SIGKILL while driving under run's guard; unguarded: the same without it, "
         "as the original system ran; kill: kill mid-cycle and unplug (reconnect time); "
         "chain: the whole explore mission, end to end (default: all four)",

@@ -17,8 +17,7 @@ Guaranteed:
   the rest, so a late copy never stops a sender that has come back.
 - With ``parent``, :meth:`MotorGuard.run` returns once that process has ended *and* the
   robot is still (its last command a stop, or the guard's own stop published, every copy).
-  The parent
-  is watched through a pidfd, so a zombie counts as ended and nothing polls.
+  The parent is watched through a pidfd, so a zombie counts as ended and nothing polls.
 - A ``base_cmd`` that does not decode is ignored (counted in :attr:`MotorGuard.bad_messages`).
 - A URL LCM cannot open is a :class:`~swarm.errors.ConfigError` naming it; a failed publish
   is a :class:`~swarm.errors.LinkError`.
@@ -158,7 +157,7 @@ class MotorGuard:
             return
         self._publish_stop()
         self._copies_left = self._stop_copies - 1
-        self._copy_at = now + self._stop_gap_s if self._copies_left else None
+        self._schedule_copy(now)
         self.stops.append(stop)
         if self._report is not None:
             self._report(stop)
@@ -174,6 +173,9 @@ class MotorGuard:
             return
         self._publish_stop()
         self._copies_left -= 1
+        self._schedule_copy(now)
+
+    def _schedule_copy(self, now: float) -> None:
         self._copy_at = now + self._stop_gap_s if self._copies_left else None
 
     def _handle_pending(self) -> None:

@@ -6,11 +6,13 @@ before quiet_s of quiet"."""
 from __future__ import annotations
 
 import asyncio
+import contextlib
 import itertools
 import json
 import os
 import subprocess
 import sys
+from collections.abc import AsyncIterator
 from pathlib import Path
 from typing import Any
 
@@ -35,6 +37,7 @@ class Sender:
         self.lc = lc
         self.heard: list[tuple[float, float, float]] = []  # (loop time, left, right)
         self.stop_heard = asyncio.Event()
+        self.stop_seqs: list[int] = []
         self.seq = 0
         lc.subscribe("01/base_cmd", self._on)
 
@@ -51,6 +54,7 @@ class Sender:
         msg = base_cmd.decode(data)
         self.heard.append((asyncio.get_running_loop().time(), msg.left_cmd, msg.right_cmd))
         if msg.left_cmd == msg.right_cmd == 0.0:
+            self.stop_seqs.append(msg.header.seq)
             self.stop_heard.set()
 
 
@@ -59,28 +63,38 @@ async def _settle() -> None:
         await asyncio.sleep(0)
 
 
+@contextlib.asynccontextmanager
+async def _guarding(guard: MotorGuard) -> AsyncIterator[None]:
+    """``guard`` running (subscribed) for the block, then cancelled as a supervisor would."""
+    task = asyncio.ensure_future(guard.run())
+    await _settle()
+    try:
+        yield
+    finally:
+        task.cancel()
+        with pytest.raises(asyncio.CancelledError):
+            await task
+
+
 @pytest.mark.asyncio
 async def test_quiet_commands_get_one_stop_not_before_quiet_s() -> None:
     lc = lcm.LCM("memq://")
     sender = Sender(lc)
     guard = MotorGuard(lc, "01", quiet_s=QUIET_S)
-    task = asyncio.ensure_future(guard.run())
-    await _settle()
-    for _ in range(3):
-        last_s = sender.send(0.25, 0.25)
-        await asyncio.sleep(QUIET_S / 5)
-    await asyncio.wait_for(sender.stop_heard.wait(), WAIT_S)
-    stop_s = sender.heard[-1][0]
-    assert stop_s - last_s >= QUIET_S
-    assert [(left, right) for _, left, right in sender.heard] == [(0.25, 0.25)] * 3 + [(0.0, 0.0)]
-    assert len(guard.stops) == 1
-    assert guard.stops[0].quiet_s >= QUIET_S
-    assert guard.stops[0].last.left == pytest.approx(0.25)
-    assert guard.core.still
-    assert guard.core.next_deadline() is None
-    task.cancel()
-    with pytest.raises(asyncio.CancelledError):
-        await task
+    async with _guarding(guard):
+        for _ in range(3):
+            last_s = sender.send(0.25, 0.25)
+            await asyncio.sleep(QUIET_S / 5)
+        await asyncio.wait_for(sender.stop_heard.wait(), WAIT_S)
+        stop_s = sender.heard[-1][0]
+        assert stop_s - last_s >= QUIET_S
+        heard = [(left, right) for _, left, right in sender.heard]
+        assert heard == [(0.25, 0.25)] * 3 + [(0.0, 0.0)]
+        assert len(guard.stops) == 1
+        assert guard.stops[0].quiet_s >= QUIET_S
+        assert guard.stops[0].last.left == pytest.approx(0.25)
+        assert guard.core.still
+        assert guard.core.next_deadline() is None
 
 
 @pytest.mark.asyncio
@@ -88,20 +102,16 @@ async def test_a_sender_that_ends_with_a_stop_gets_no_extra_stop() -> None:
     lc = lcm.LCM("memq://")
     sender = Sender(lc)
     guard = MotorGuard(lc, "01", quiet_s=QUIET_S)
-    task = asyncio.ensure_future(guard.run())
-    await _settle()
-    sender.send(0.25, -0.25)
-    sender.send(0.0, 0.0)
-    await asyncio.wait_for(sender.stop_heard.wait(), WAIT_S)
-    await _settle()
-    assert guard.core.still
-    assert guard.core.next_deadline() is None  # it can never ask now
-    await asyncio.sleep(4 * QUIET_S)
-    assert guard.stops == []
-    assert len(sender.heard) == 2
-    task.cancel()
-    with pytest.raises(asyncio.CancelledError):
-        await task
+    async with _guarding(guard):
+        sender.send(0.25, -0.25)
+        sender.send(0.0, 0.0)
+        await asyncio.wait_for(sender.stop_heard.wait(), WAIT_S)
+        await _settle()
+        assert guard.core.still
+        assert guard.core.next_deadline() is None  # it can never ask now
+        await asyncio.sleep(4 * QUIET_S)
+        assert guard.stops == []
+        assert len(sender.heard) == 2
 
 
 @pytest.mark.asyncio
@@ -128,27 +138,15 @@ async def test_with_a_parent_it_stops_the_robot_then_returns_once_the_parent_is_
 async def test_each_stop_goes_out_as_copies_with_their_own_seq_and_counts_once() -> None:
     lc = lcm.LCM("memq://")
     sender = Sender(lc)
-    stops: list[tuple[float, int]] = []
-
-    def on(channel: str, data: bytes) -> None:
-        msg = base_cmd.decode(data)
-        if msg.left_cmd == msg.right_cmd == 0.0:
-            stops.append((asyncio.get_running_loop().time(), msg.header.seq))
-
-    lc.subscribe("01/base_cmd", on)
     guard = MotorGuard(lc, "01", quiet_s=QUIET_S, stop_copies=3, stop_gap_s=0.02)
-    task = asyncio.ensure_future(guard.run())
-    await _settle()
-    sender.send(0.25, 0.25)
-    await asyncio.sleep(QUIET_S + 0.3)
-    assert [seq for _, seq in stops] == [0, 1, 2]
-    times = [t for t, _ in stops]
-    assert all(later - earlier >= 0.02 for earlier, later in itertools.pairwise(times))
-    assert len(guard.stops) == 1
-    assert guard.core.still
-    task.cancel()
-    with pytest.raises(asyncio.CancelledError):
-        await task
+    async with _guarding(guard):
+        sender.send(0.25, 0.25)
+        await asyncio.sleep(QUIET_S + 0.3)
+        assert sender.stop_seqs == [0, 1, 2]
+        times = [t for t, left, right in sender.heard if left == right == 0.0]
+        assert all(later - earlier >= 0.02 for earlier, later in itertools.pairwise(times))
+        assert len(guard.stops) == 1
+        assert guard.core.still
 
 
 @pytest.mark.asyncio
@@ -156,19 +154,15 @@ async def test_a_sender_that_comes_back_between_copies_gets_no_late_stop() -> No
     lc = lcm.LCM("memq://")
     sender = Sender(lc)
     guard = MotorGuard(lc, "01", quiet_s=0.3, stop_copies=3, stop_gap_s=0.1)
-    task = asyncio.ensure_future(guard.run())
-    await _settle()
-    sender.send(0.25, 0.25)
-    await asyncio.wait_for(sender.stop_heard.wait(), WAIT_S)
-    for _ in range(4):  # back at once, within the guard's quiet time, past both copies' times
-        sender.send(0.5, 0.5)
-        await asyncio.sleep(0.1)
-    heard = [cmd for _, *cmd in sender.heard]
-    assert heard == [[0.25, 0.25], [0.0, 0.0]] + [[0.5, 0.5]] * 4
-    assert not guard.core.still
-    task.cancel()
-    with pytest.raises(asyncio.CancelledError):
-        await task
+    async with _guarding(guard):
+        sender.send(0.25, 0.25)
+        await asyncio.wait_for(sender.stop_heard.wait(), WAIT_S)
+        for _ in range(4):  # back at once, within the guard's quiet time, past both copies
+            sender.send(0.5, 0.5)
+            await asyncio.sleep(0.1)
+        heard = [cmd for _, *cmd in sender.heard]
+        assert heard == [[0.25, 0.25], [0.0, 0.0]] + [[0.5, 0.5]] * 4
+        assert not guard.core.still
 
 
 def test_a_guard_needs_a_copy_and_a_positive_gap() -> None:
